@@ -1,0 +1,28 @@
+# Two commands: `make run` (set up, then a simulated job) and `make test`
+# (set up, then lint, types, import layers and the whole test suite).
+VENV := .venv
+BIN := $(VENV)/bin
+
+.PHONY: setup run test check lint format clean
+
+setup:
+	@bash scripts/setup.sh
+
+run: setup
+	$(BIN)/shelfmate world --seed 0 --boxes 12 --out out/scene-seed0.json --png out/view-seed0.png
+
+check: setup
+	$(BIN)/ruff format --check .
+	$(BIN)/ruff check .
+	$(BIN)/mypy
+	$(BIN)/lint-imports
+
+test: check
+	$(BIN)/pytest
+
+format: setup
+	$(BIN)/ruff format .
+	$(BIN)/ruff check --fix .
+
+clean:
+	rm -rf $(VENV) out .mypy_cache .ruff_cache .pytest_cache

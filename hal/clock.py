@@ -1,0 +1,56 @@
+"""Clocks: real time for the kiosk and hardware, simulated time for fast simulation.
+
+Every device and the simulated world read time from a :class:`Clock`, so a shift
+can run faster than real time (``SimClock``) or in step with the wall
+(``RealClock``).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from typing import Protocol
+
+
+class Clock(Protocol):
+    """A monotonic clock in seconds."""
+
+    def now(self) -> float: ...
+
+    def sleep(self, dt_s: float) -> None: ...
+
+
+class RealClock:
+    """Wall time (``time.monotonic``) since construction."""
+
+    def __init__(self) -> None:
+        self._t0 = time.monotonic()
+
+    def now(self) -> float:
+        return time.monotonic() - self._t0
+
+    def sleep(self, dt_s: float) -> None:
+        if dt_s > 0:
+            time.sleep(dt_s)
+
+
+class SimClock:
+    """Simulated time that only moves when told: ``advance()`` or ``sleep()``."""
+
+    def __init__(self, start_s: float = 0.0) -> None:
+        self._t = start_s
+        self._lock = threading.Lock()
+
+    def now(self) -> float:
+        with self._lock:
+            return self._t
+
+    def advance(self, dt_s: float) -> float:
+        if dt_s < 0:
+            raise ValueError(f"SimClock cannot go backwards (dt_s={dt_s})")
+        with self._lock:
+            self._t += dt_s
+            return self._t
+
+    def sleep(self, dt_s: float) -> None:
+        self.advance(max(0.0, dt_s))

@@ -1,0 +1,188 @@
+"""Config-driven creation of devices, with lazy imports of each backend.
+
+A :class:`RigConfig` names a backend per device; :func:`create_rig` builds them.
+Backends are registered by dotted path and imported only when used, so a
+missing optional SDK only matters to the backend that needs it. An unknown
+backend name raises UnknownBackendError listing the valid ones.
+
+Simulated devices share one :class:`~hal.sim.runtime.SimRuntime` (the ground-truth
+world and its clock); the factory creates it when any device is simulated.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from types import TracebackType
+from typing import Any, TypeVar
+
+from hal.clock import Clock, SimClock
+from hal.config import from_mapping
+from hal.errors import BackendUnavailable, ConfigError, UnknownBackendError
+from hal.interfaces import Arm, Operator, RGBDCamera, Suction
+from hal.lifecycle import Device
+from sim.scene import Scene
+from sim.world import PhysicsConfig
+
+#: device kind -> backend name -> (class path, config class path)
+BACKENDS: dict[str, dict[str, tuple[str, str]]] = {
+    "camera": {"sim": ("hal.sim.camera:SimCamera", "hal.sim.camera:SimCameraConfig")},
+    "arm": {"sim": ("hal.sim.arm:SimArm", "hal.sim.arm:SimArmConfig")},
+    "suction": {"sim": ("hal.sim.suction:SimSuction", "hal.sim.suction:SimSuctionConfig")},
+    "operator": {"sim": ("hal.sim.operator:SimOperator", "hal.sim.operator:SimOperatorConfig")},
+}
+DEVICE_ORDER = ("camera", "arm", "suction", "operator")
+
+
+@dataclass(frozen=True, kw_only=True)
+class DeviceSpec:
+    """One device: its backend name and that backend's settings (a plain table)."""
+
+    backend: str = "sim"
+    settings: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True, kw_only=True)
+class RigConfig:
+    camera: DeviceSpec = field(default_factory=DeviceSpec)
+    arm: DeviceSpec = field(default_factory=DeviceSpec)
+    suction: DeviceSpec = field(default_factory=DeviceSpec)
+    operator: DeviceSpec = field(default_factory=DeviceSpec)
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+
+    def __post_init__(self) -> None:
+        for kind in DEVICE_ORDER:
+            name = getattr(self, kind).backend
+            if name not in BACKENDS[kind]:
+                valid = ", ".join(sorted(BACKENDS[kind]))
+                raise UnknownBackendError(f"{kind}.backend {name!r} is unknown (valid: {valid})")
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any], path: str = "hal") -> RigConfig:
+        """From a table like ``{"arm": {"backend": "sim", "tcp_speed_cap_mps": 0.2}}``."""
+        allowed = (*DEVICE_ORDER, "physics")
+        specs: dict[str, Any] = {}
+        for key, value in data.items():
+            if key not in allowed:
+                raise ConfigError(f"{path}.{key} is not a setting (allowed: {', '.join(allowed)})")
+            if not isinstance(value, Mapping):
+                raise ConfigError(f"{path}.{key} must be a table")
+            if key == "physics":
+                specs[key] = from_mapping(PhysicsConfig, value, f"{path}.physics")
+                continue
+            settings = dict(value)
+            backend = settings.pop("backend", "sim")
+            specs[key] = DeviceSpec(backend=backend, settings=settings)
+        config = cls(**specs)
+        for kind in DEVICE_ORDER:  # validate each backend's settings now, not at first use
+            spec = getattr(config, kind)
+            from_mapping(_load(BACKENDS[kind][spec.backend][1]), spec.settings, f"{path}.{kind}")
+        return config
+
+
+class Rig:
+    """The devices of one cell. As a context manager: configure + activate, then shut down."""
+
+    def __init__(self, devices: Mapping[str, Device], clock: Clock, runtime: Any | None) -> None:
+        self.devices = dict(devices)
+        self.clock = clock
+        self.runtime = runtime  # hal.sim.runtime.SimRuntime when any device is simulated
+
+    @property
+    def camera(self) -> RGBDCamera:
+        return _typed(self.devices["camera"], RGBDCamera)
+
+    @property
+    def arm(self) -> Arm:
+        return _typed(self.devices["arm"], Arm)
+
+    @property
+    def suction(self) -> Suction:
+        return _typed(self.devices["suction"], Suction)
+
+    @property
+    def operator(self) -> Operator:
+        return _typed(self.devices["operator"], Operator)
+
+    def __enter__(self) -> Rig:
+        try:
+            for kind in DEVICE_ORDER:
+                self.devices[kind].configure()
+                self.devices[kind].activate()
+        except BaseException:
+            self.close()
+            raise
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def close(self) -> None:
+        """Stop the arm first, then shut every device down (reverse order)."""
+        arm = self.devices.get("arm")
+        if isinstance(arm, Arm):
+            arm.stop()
+        for kind in reversed(DEVICE_ORDER):
+            self.devices[kind].shutdown()
+        if self.runtime is not None:
+            self.runtime.close()
+            self.runtime = None
+
+
+D = TypeVar("D", bound=Device)
+
+
+def _typed(dev: Device, cls: type[D]) -> D:
+    if not isinstance(dev, cls):
+        raise ConfigError(f"backend {type(dev).__name__} is not a {cls.__name__}")
+    return dev
+
+
+def _load(dotted: str) -> type[Any]:
+    module_name, _, attr = dotted.partition(":")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as e:
+        raise BackendUnavailable(f"backend module {module_name} cannot be imported: {e}") from e
+    cls: type[Any] = getattr(module, attr)
+    return cls
+
+
+def create_rig(config: RigConfig, *, scene: Scene | None = None, clock: Clock | None = None) -> Rig:
+    """Build (not configure) the devices of ``config``.
+
+    Args:
+        scene: the ground-truth shelf for simulated devices (required when any is).
+        clock: defaults to a SimClock, so a simulation runs as fast as it can.
+    """
+    clock = clock or SimClock()
+    runtime = None
+    if any(getattr(config, k).backend == "sim" for k in DEVICE_ORDER):
+        if scene is None:
+            raise ConfigError("simulated devices need a scene (the ground-truth shelf)")
+        from hal.sim.runtime import SimRuntime
+
+        runtime = SimRuntime(scene, clock, config.physics)
+    devices: dict[str, Device] = {}
+    for kind in DEVICE_ORDER:
+        spec: DeviceSpec = getattr(config, kind)
+        cls_path, cfg_path = BACKENDS[kind][spec.backend]
+        cfg = from_mapping(_load(cfg_path), spec.settings, f"hal.{kind}")
+        devices[kind] = _construct(kind, _load(cls_path), cfg, runtime, devices)
+    return Rig(devices, clock, runtime)
+
+
+def _construct(
+    kind: str, cls: type[Any], cfg: Any, runtime: Any, built: Mapping[str, Device]
+) -> Device:
+    if kind == "suction" and runtime is not None:
+        dev: Device = cls(cfg, runtime, built["arm"])
+        return dev
+    dev = cls(cfg, runtime) if runtime is not None else cls(cfg)
+    return dev

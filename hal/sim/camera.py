@@ -1,0 +1,163 @@
+"""Simulated RGB-D camera: TinyRenderer colour + depth of the ground-truth world.
+
+Streams lazily: ``read_latest()`` captures a new frame when the last one is at
+least one frame period old, as a camera streaming at ``fps`` would have. Depth
+noise follows the stereo model sigma_z = z^2 * subpixel / (fx * baseline) with
+D455 values, quantised to 1 mm, plus optional holes (NaN). Faults: dropped frames
+(every n-th capture raises FrameDropped) and a stream that freezes after n
+frames (frames stop coming, so ``read_latest`` raises StaleFrameError).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from hal.errors import ConfigError, FrameDropped, NoFrameError, StaleFrameError
+from hal.faults import FaultConfig
+from hal.interfaces import RGBDCamera
+from hal.sim.runtime import SimRuntime
+from hal.types import Frame
+from sim.camera import CameraPose, Intrinsics, render
+
+#: Segmentation value for pixels of the person's pointing arm.
+ARM_SEGMENT = -2
+
+
+@dataclass(frozen=True, kw_only=True)
+class DepthNoiseConfig:
+    """Stereo depth noise (defaults: a D455, 95 mm baseline, 0.08 px subpixel error)."""
+
+    subpixel_px: float = 0.08
+    baseline_m: float = 0.095
+    quantum_m: float = 0.001
+    hole_fraction: float = 0.0
+
+    def __post_init__(self) -> None:
+        if self.subpixel_px < 0 or self.baseline_m <= 0 or self.quantum_m < 0:
+            raise ConfigError("subpixel_px >= 0, baseline_m > 0, quantum_m >= 0")
+        if not 0 <= self.hole_fraction < 1:
+            raise ConfigError(f"hole_fraction must be within [0, 1), got {self.hole_fraction}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class SimCameraConfig:
+    intrinsics: Intrinsics = field(default_factory=Intrinsics)
+    pose: CameraPose = field(default_factory=CameraPose)
+    fps: float = 15.0
+    seed: int = 0
+    shadow: bool = False  # TinyRenderer's shadows double the render time (~75 -> ~150 ms)
+    noise: DepthNoiseConfig = field(default_factory=DepthNoiseConfig)
+    drop_every_n: int | None = None
+    freeze_after_frames: int | None = None
+    faults: FaultConfig = field(default_factory=FaultConfig)
+
+    def __post_init__(self) -> None:
+        if not self.fps > 0:
+            raise ConfigError(f"fps must be > 0, got {self.fps}")
+        if self.drop_every_n is not None and self.drop_every_n < 1:
+            raise ConfigError("drop_every_n must be >= 1")
+        if self.freeze_after_frames is not None and self.freeze_after_frames < 0:
+            raise ConfigError("freeze_after_frames must be >= 0")
+
+
+class SimCamera(RGBDCamera):
+    """A camera looking at the simulated shelf."""
+
+    def __init__(self, config: SimCameraConfig, runtime: SimRuntime) -> None:
+        super().__init__(config.faults)
+        self.config = config
+        self.runtime = runtime
+        self._rng = np.random.default_rng(config.seed)
+        self._T = config.pose.T_shelf_cam()
+        self._last: Frame | None = None
+        self._last_truth: npt.NDArray[np.int32] | None = None
+        self._captures = 0
+        self._seq = 0
+
+    def _on_cleanup(self) -> None:
+        self._last, self._last_truth = None, None
+
+    def read(self) -> Frame:
+        with self._lock:
+            self._require_active("read")
+            return self._capture()
+
+    def read_latest(self, max_age_s: float) -> Frame:
+        with self._lock:
+            self._require_active("read_latest")
+            now = self.runtime.clock.now()
+            last = self._last
+            if (last is None or now - last.t_s >= 1.0 / self.config.fps) and not self._frozen():
+                last = self._capture()
+            if last is None:
+                raise NoFrameError("camera: no frame captured yet")
+            age = now - last.t_s
+            if age > max_age_s:
+                raise StaleFrameError(
+                    f"camera: newest frame is {age:.3f} s old (max {max_age_s:.3f} s)"
+                )
+            return last
+
+    def truth(self) -> npt.NDArray[np.int32]:
+        """Box id per pixel of the last frame (0 background, ARM_SEGMENT the person's arm)."""
+        with self._lock:
+            if self._last_truth is None:
+                raise NoFrameError("camera: no frame captured yet")
+            return self._last_truth
+
+    # --- internals ---------------------------------------------------------------
+    def _frozen(self) -> bool:
+        n = self.config.freeze_after_frames
+        return n is not None and self._seq >= n
+
+    def _capture(self) -> Frame:
+        self._captures += 1
+        n = self.config.drop_every_n
+        if n is not None and self._captures % n == 0:
+            raise FrameDropped(f"camera: frame {self._captures} dropped (injected)")
+        if self._frozen():
+            if self._last is None:
+                raise NoFrameError("camera: stream frozen before the first frame (injected)")
+            return self._last  # a frozen stream hands out its old frame
+        self.runtime.sync()
+        with self.runtime.lock:
+            r = render(
+                self.runtime.world,
+                self.config.intrinsics,
+                self.config.pose,
+                shadow=self.config.shadow,
+            )
+            truth = self._truth(r.segmentation)
+        self._seq += 1
+        frame = Frame(
+            color=r.rgb,
+            depth_m=self._noisy(r.depth_m),
+            intrinsics=self.config.intrinsics,
+            T_shelf_cam=self._T.copy(),
+            t_s=self.runtime.clock.now(),
+            seq=self._seq,
+        )
+        self._last, self._last_truth = frame, truth
+        return frame
+
+    def _truth(self, seg: npt.NDArray[np.int32]) -> npt.NDArray[np.int32]:
+        out = np.zeros_like(seg)
+        for body, box_id in self.runtime.world.box_of_body().items():
+            out[seg == body] = box_id
+        for body in self.runtime.overlay_bodies:
+            out[seg == body] = ARM_SEGMENT
+        return out
+
+    def _noisy(self, depth: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+        nz = self.config.noise
+        k = self.config.intrinsics
+        sigma = depth.astype(np.float64) ** 2 * nz.subpixel_px / (k.fx * nz.baseline_m)
+        d = depth + self._rng.standard_normal(depth.shape) * np.nan_to_num(sigma)
+        if nz.quantum_m > 0:
+            d = np.round(d / nz.quantum_m) * nz.quantum_m
+        if nz.hole_fraction > 0:
+            d[self._rng.random(depth.shape) < nz.hole_fraction] = np.nan
+        return d.astype(np.float32)

@@ -1,0 +1,66 @@
+"""The config-driven factory: backends by name, clear errors, a rig that cleans up."""
+
+from __future__ import annotations
+
+import pytest
+
+from hal.clock import SimClock
+from hal.errors import ConfigError, UnknownBackendError
+from hal.factory import RigConfig, create_rig
+from hal.lifecycle import State
+from tests.conftest import column_scene
+
+
+def test_unknown_backend_lists_the_valid_ones() -> None:
+    with pytest.raises(UnknownBackendError, match=r"arm.backend 'ur5' is unknown \(valid: sim\)"):
+        RigConfig.from_mapping({"arm": {"backend": "ur5"}})
+
+
+def test_bad_settings_name_the_key() -> None:
+    with pytest.raises(ConfigError, match=r"hal.arm.tcp_speed_mps is not a setting \(allowed:"):
+        RigConfig.from_mapping({"arm": {"tcp_speed_mps": 0.3}})
+    with pytest.raises(ConfigError, match=r"hal.arm.tcp_speed_cap_mps must be a number"):
+        RigConfig.from_mapping({"arm": {"tcp_speed_cap_mps": "fast"}})
+    with pytest.raises(ConfigError, match=r"hal.arm: tcp_speed_cap_mps must be within"):
+        RigConfig.from_mapping({"arm": {"tcp_speed_cap_mps": 3.0}})
+    with pytest.raises(
+        ConfigError, match=r"hal.camera.faults: fail_on\['read'\] must be an integer >= 0"
+    ):
+        RigConfig.from_mapping({"camera": {"faults": {"fail_on": {"read": -1}}}})
+
+
+def test_nested_settings_reach_the_device() -> None:
+    cfg = RigConfig.from_mapping(
+        {
+            "camera": {
+                "fps": 30,
+                "intrinsics": {"width": 320, "height": 240, "cx": 160, "cy": 120},
+            },
+            "physics": {"box_density_kgpm3": 200},
+        }
+    )
+    with create_rig(cfg, scene=column_scene()) as rig:
+        frame = rig.camera.read()
+        assert frame.color.shape == (240, 320, 3)
+        assert rig.runtime is not None
+        assert rig.runtime.world.physics.box_density_kgpm3 == 200.0
+
+
+def test_rig_activates_everything_and_shuts_down_in_reverse() -> None:
+    rig = create_rig(RigConfig(), scene=column_scene(), clock=SimClock())
+    with rig:
+        assert all(d.lifecycle is State.ACTIVE for d in rig.devices.values())
+    assert all(d.lifecycle is State.FINALIZED for d in rig.devices.values())
+
+
+def test_a_device_that_fails_to_start_leaves_nothing_running() -> None:
+    cfg = RigConfig.from_mapping({"suction": {"faults": {"fail_on": {"configure": 5}}}})
+    rig = create_rig(cfg, scene=column_scene())
+    with pytest.raises(Exception, match="configure failed"), rig:
+        pass
+    assert all(d.lifecycle is State.FINALIZED for d in rig.devices.values())
+
+
+def test_simulated_devices_need_a_scene() -> None:
+    with pytest.raises(ConfigError, match="need a scene"):
+        create_rig(RigConfig())

@@ -1,0 +1,138 @@
+"""Behaviour of the simulated devices beyond the contract: timing, grips, the person."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hal.clock import SimClock
+from hal.errors import TaskRefused, UnreachableError
+from hal.sim.arm import SimArm, SimArmConfig
+from hal.sim.camera import ARM_SEGMENT, DepthNoiseConfig, SimCamera, SimCameraConfig
+from hal.sim.kinematics import TOOL_INTO_SHELF
+from hal.sim.operator import SimOperator, SimOperatorConfig
+from hal.sim.runtime import SimRuntime
+from hal.sim.suction import SimSuction, SimSuctionConfig
+from hal.types import Pose
+
+
+def _wait(arm: SimArm, clock: SimClock, timeout_s: float = 60.0) -> float:
+    t0 = clock.now()
+    while arm.state().moving:
+        assert clock.now() - t0 < timeout_s
+        clock.advance(0.02)
+    return clock.now() - t0
+
+
+def test_linear_moves_obey_the_tcp_speed_cap(runtime: SimRuntime, clock: SimClock) -> None:
+    with SimArm(SimArmConfig(tcp_speed_cap_mps=0.25), runtime) as arm:
+        start = arm.state().tcp.position_m
+        goal = (start[0] + 0.5, start[1], start[2])
+        arm.move_linear(Pose(goal, arm.state().tcp.quat_xyzw), speed_mps=1.0)
+        took = _wait(arm, clock)
+        assert took >= 1.5 * 0.5 / 0.25 - 0.05  # smoothstep peak is 1.5 x mean
+        assert np.allclose(arm.state().tcp.position_m, goal, atol=1e-3)
+
+
+def test_joint_moves_obey_the_h2515_joint_speed_limits(
+    runtime: SimRuntime, clock: SimClock
+) -> None:
+    with SimArm(SimArmConfig(), runtime) as arm:
+        q = arm.state().q_rad
+        arm.move_joint((q[0] + np.radians(80), *q[1:]))  # J1 is limited to 100 deg/s
+        took = _wait(arm, clock)
+        assert took >= 1.5 * 80 / 100 - 0.05
+
+
+def test_unreachable_targets_are_refused(runtime: SimRuntime) -> None:
+    with SimArm(SimArmConfig(), runtime) as arm, pytest.raises(UnreachableError):
+        arm.move_linear(Pose((0.5, 2.5, 0.5), TOOL_INTO_SHELF))
+
+
+def test_suction_grips_only_a_touched_face_and_pulls_the_box_out(
+    runtime: SimRuntime, clock: SimClock
+) -> None:
+    with (
+        SimArm(SimArmConfig(), runtime) as arm,
+        SimSuction(SimSuctionConfig(), runtime, arm) as cup,
+    ):
+        box = runtime.world.pose(2).position_m
+        face_y = box[1] - 0.155
+        arm.move_linear(Pose((box[0], face_y - 0.05, box[2]), TOOL_INTO_SHELF))
+        _wait(arm, clock)
+        cup.on()
+        assert not cup.state().holding  # 5 cm away from the face: nothing to grip
+        arm.move_linear(Pose((box[0], face_y + 0.002, box[2]), TOOL_INTO_SHELF))
+        _wait(arm, clock)
+        assert cup.state().held_box == 2
+        arm.move_linear(Pose((box[0], face_y - 0.35, box[2] + 0.02), TOOL_INTO_SHELF))
+        _wait(arm, clock)
+        assert cup.state().holding
+        assert runtime.world.pose(2).position_m[1] < box[1] - 0.3  # the box came out with the cup
+        cup.release()
+        clock.advance(1.0)
+        assert not cup.state().holding
+
+
+def test_the_person_extracts_after_their_task_time(runtime: SimRuntime, clock: SimClock) -> None:
+    with SimOperator(SimOperatorConfig(extract_s=4.0), runtime) as person:
+        person.extract(2)
+        with pytest.raises(TaskRefused, match="busy"):
+            person.hold(1)
+        clock.advance(3.9)
+        assert 2 in runtime.world.box_ids()
+        clock.advance(0.2)
+        st = person.state()
+        assert 2 not in runtime.world.box_ids()
+        assert st.task is None
+        assert [(t.kind, t.box_id) for t in st.done] == [("extract", 2)]
+
+
+def test_a_held_box_stays_when_its_support_goes(runtime: SimRuntime, clock: SimClock) -> None:
+    with SimOperator(SimOperatorConfig(), runtime) as person:
+        person.hold(3)
+        clock.advance(2.1)
+        assert person.state().holding == 3
+        z = runtime.world.pose(3).position_m[2]
+        runtime.world.remove_box(1)  # pull the box below out from under it
+        clock.advance(1.0)
+        person.state()
+        assert runtime.world.pose(3).position_m[2] == pytest.approx(z, abs=0.01)
+        person.release_hold()
+        clock.advance(1.0)
+        person.state()
+        assert runtime.world.pose(3).position_m[2] < z - 0.1  # let go: it falls
+
+
+def test_pointing_puts_an_arm_in_the_camera_image(runtime: SimRuntime) -> None:
+    with (
+        SimOperator(SimOperatorConfig(), runtime) as person,
+        SimCamera(SimCameraConfig(), runtime) as cam,
+    ):
+        cam.read()
+        assert not (cam.truth() == ARM_SEGMENT).any()
+        person.point_at(2)
+        cam.read()
+        arm_pixels = int((cam.truth() == ARM_SEGMENT).sum())
+        assert arm_pixels > 500
+        assert person.state().pointing_at == 2
+        person.point_at(None)
+        cam.read()
+        assert not (cam.truth() == ARM_SEGMENT).any()
+
+
+def test_depth_noise_grows_with_distance_and_is_seeded(runtime: SimRuntime) -> None:
+    with SimCamera(SimCameraConfig(seed=7), runtime) as a:
+        fa = a.read()
+        box = a.truth() == 2
+    with SimCamera(SimCameraConfig(seed=7), runtime) as b:
+        fb = b.read()
+    exact = DepthNoiseConfig(subpixel_px=0.0, quantum_m=0.0)
+    with SimCamera(SimCameraConfig(noise=exact), runtime) as c:
+        clean = c.read().depth_m
+    assert np.array_equal(fa.depth_m, fb.depth_m, equal_nan=True)
+    err = (fa.depth_m - clean)[box]
+    # D455 stereo model at 1.0-1.4 m: sigma 2.2-4.3 mm
+    assert 0.0015 < float(np.std(err)) < 0.005
+    near, far = clean[box] < 1.1, clean[box] > 1.25
+    assert np.std(err[far]) > np.std(err[near])
