@@ -1,44 +1,27 @@
 """The `shelfmate` command line.
 
 Every command that produces data takes ``--json`` (one JSON object on stdout and
-nothing else); bad input exits non-zero with a one-line message on stderr.
+nothing else); bad input exits with status 2 and a one-line message on stderr.
+Command groups live in :mod:`station.commands`, one module each.
 """
 
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
+import pkgutil
 import sys
 from collections.abc import Callable, Sequence
-from pathlib import Path
 from typing import Any
 
+import station.commands
 from hal.errors import HalError
 from sim.scene import SceneError
 
 
-class UsageError(Exception):
+class UsageError(ValueError):
     """Bad command-line input; printed as one line."""
-
-
-def _cmd_world(args: argparse.Namespace) -> dict[str, Any]:
-    from station.world import write_world
-
-    result = write_world(
-        seed=args.seed,
-        n_boxes=args.boxes,
-        out=Path(args.out),
-        png=Path(args.png) if args.png else None,
-    )
-    if not args.json:
-        print(f"scene: {result['scene']}")
-        if result.get("png"):
-            print(f"image: {result['png']}")
-        print(
-            f"{result['boxes']} boxes, seed {result['seed']}, settled and checked "
-            f"(no floating, no interpenetration) in {result['seconds']:.2f} s"
-        )
-    return result
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -46,13 +29,9 @@ def _parser() -> argparse.ArgumentParser:
         prog="shelfmate", description="Human-robot collaborative shelf picking."
     )
     sub = p.add_subparsers(dest="command", required=True)
-    w = sub.add_parser("world", help="generate a settled, seeded stack and render it")
-    w.add_argument("--seed", type=int, default=0, help="random seed (default 0)")
-    w.add_argument("--boxes", type=int, default=12, help="number of boxes, 1-40 (default 12)")
-    w.add_argument("--out", default="out/scene.json", help="scene file to write")
-    w.add_argument("--png", default=None, help="also write the simulated camera's colour image")
-    w.add_argument("--json", action="store_true", help="print one JSON object")
-    w.set_defaults(func=_cmd_world)
+    for info in sorted(pkgutil.iter_modules(station.commands.__path__), key=lambda m: m.name):
+        module = importlib.import_module(f"station.commands.{info.name}")
+        module.register(sub)
     return p
 
 
@@ -61,8 +40,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     func: Callable[[argparse.Namespace], dict[str, Any]] = args.func
     try:
         result = func(args)
-    except (UsageError, SceneError, HalError, ValueError, OSError) as e:
-        print(f"shelfmate {args.command}: {e}", file=sys.stderr)
+    except (SceneError, HalError, ValueError, OSError, KeyError) as e:
+        message = e.args[0] if isinstance(e, KeyError) and e.args else e
+        print(f"shelfmate {args.command}: {message}", file=sys.stderr)
         return 2
     if getattr(args, "json", False):
         print(json.dumps(result))
