@@ -1,0 +1,553 @@
+"""The deterministic parser: canonical tokens -> intent + referring expression.
+
+Owns the grammar of what is understood (docs/interaction.md): intent words and
+question forms, and the parts of a referring expression (box numbers, colour,
+size, label, position words, ordinals, deictic words and one relation to
+another box). Grounding against a scene is :mod:`interaction.resolver`'s job.
+"""
+
+from __future__ import annotations
+
+import re
+from dataclasses import dataclass, field, replace
+from typing import Literal
+
+from interaction.language import OTHER_COLOURS, Normalised, normalise
+from interaction.types import Intent, StatusTopic
+from sim.scene import COLORS
+
+Size = Literal["small", "medium", "large"]
+Horizontal = Literal["left", "right", "center"]
+Vertical = Literal["top", "bottom", "middle"]
+Side = Literal["left", "right", "top", "bottom"]
+RelationKind = Literal["on", "under", "left_of", "right_of", "next_to"]
+
+_MAX_DEPTH = 3
+
+
+@dataclass(frozen=True, kw_only=True)
+class Ordinal:
+    """``k``-th (None: last) column (axis "x") or box/level (axis "z") from ``side``."""
+
+    k: int | None
+    axis: Literal["x", "z"]
+    side: Side
+
+
+@dataclass(frozen=True, kw_only=True)
+class Relation:
+    """The target stands in ``kind`` to the boxes ``anchor`` describes."""
+
+    kind: RelationKind
+    anchor: RefExpr
+
+
+@dataclass(frozen=True, kw_only=True)
+class RefExpr:
+    """A referring expression: constraints on the box meant, all optional."""
+
+    ids: tuple[int, ...] = ()
+    colours: tuple[str, ...] = ()
+    label: bool | None = None
+    size: Size | None = None
+    h: Horizontal | None = None
+    v: Vertical | None = None
+    middle: bool = False
+    ordinal: Ordinal | None = None
+    deictic: bool = False
+    pronoun: bool = False
+    relation: Relation | None = None
+
+    def is_empty(self) -> bool:
+        return self == RefExpr()
+
+    def has_constraints(self) -> bool:
+        """True when anything but a deictic word or pronoun is said."""
+        return replace(self, deictic=False, pronoun=False) != RefExpr()
+
+
+@dataclass(frozen=True, kw_only=True)
+class Parsed:
+    """What the rules made of an utterance.
+
+    Attributes:
+        intent: the intent said in words, or None when only a box was described.
+        ref: the referring expression (None when nothing about a box was said).
+        understood: False when the rules could not parse it (the LLM may try).
+        reason: why it was not understood ("empty", "too long", "unknown words").
+        status_topic: for status questions.
+        normalised: the canonical tokens the rules read.
+    """
+
+    intent: Intent | None
+    ref: RefExpr | None = None
+    understood: bool = True
+    reason: str = ""
+    status_topic: StatusTopic | None = None
+    normalised: Normalised = field(
+        default_factory=lambda: Normalised(tokens=(), plain="", n_words=0, n_unknown=0)
+    )
+
+
+# --- question forms, matched on the corrected words (before fillers are dropped) ---
+_HELP_RE = re.compile(
+    r"\b(what (can|could) you do|what can i (say|ask|tell you)|what do you understand|"
+    r"how (does this|do i|do you|does it) (work|use)|what are (the|your) (commands|options)|"
+    r"what (commands|words) do you|how do i talk to you)\b"
+)
+_TODO_RE = re.compile(
+    r"\b(what (should|do|must|shall|can|could) i (do|take|hold|grab|be doing)|"
+    r"what is my (job|task|part|turn)|what do you (want|need) (me|from me)|"
+    r"what (do|should) you want me|do you need (me|my help|help|anything)|"
+    r"(how|where) can i help|is it my turn|what am i (supposed|meant) to do|"
+    r"what should we do|tell me what to do|which box should i|what would you like me to do)\b"
+)
+_WHY_RE = re.compile(
+    r"\b(why|how come|what is the reason|what for|explain (the|your|that)|reason for)\b"
+)
+_DOING_RE = re.compile(
+    r"\b(what are you (doing|up to|working on|taking|picking|holding|planning)|"
+    r"what is (going on|happening|next|the plan|your plan|the status|your status|the order)|"
+    r"what happens next|what are you going to do|where are you|are you (done|finished|busy|ok)|"
+    r"what (is|are) you doing|status|progress|what next|which box (is|comes) next|"
+    r"which (one|box) (are you|will you)|how (long|much|many)|what is left|what remains|"
+    r"what will you do|what now|what do you plan|what (box|one) is next)\b"
+)
+_QUESTION_START = frozenset({"what", "why", "how", "which", "where", "when", "who", "whats"})
+
+_YES_UTTERANCES = frozenset(
+    {
+        "yes",
+        "right",
+        "that is right",
+        "that is it",
+        "that one is right",
+        "do it",
+        "of course",
+        "fine",
+        "alright",
+        "all right",
+        "sounds good",
+        "good",
+        "confirm",
+        "confirmed",
+        "absolutely",
+        "definitely",
+        "indeed",
+        "go for it",
+        "please do",
+        "yes please",
+        "yes do it",
+        "uh huh",
+        "exactly",
+        "perfect",
+        "great",
+        "that is correct",
+        "it is",
+        "yes it is",
+        "yes that one",
+        "yes that is right",
+        "correct",
+    }
+)
+_NO_UTTERANCES = frozenset(
+    {
+        "no",
+        "not that",
+        "not that one",
+        "not this one",
+        "no way",
+        "do not",
+        "not really",
+        "neither",
+        "none",
+        "none of them",
+        "neither of them",
+        "that is wrong",
+        "not it",
+        "no not that one",
+        "wrong one",
+        "that is not it",
+        "no thanks",
+        "no thank you",
+        "do not do it",
+        "do not do that",
+    }
+)
+
+_COLOURS = frozenset(COLORS) | OTHER_COLOURS
+_EXTRACT_VERBS = frozenset({"take", "clear"})
+_HOLD_VERBS = frozenset({"hold"})
+_POSITION_WORDS = frozenset({"left", "right", "top", "bottom", "center", "middle"})
+_PLACE_NOUNS = frozenset({"side", "end", "row", "column", "shelf", "corner", "edge"})
+_NP_START = frozenset(
+    {"box", "number", "id", "this", "that", "it", "one", "the", "a", "an", "here", "there"}
+    | _COLOURS
+    | {"small", "medium", "large", "label", "unlabelled"}
+)
+_RELATIVE_AFTER_THAT = frozenset(
+    {"is", "are", "has", "sits", "sitting", "ontopof", "under", "next", "leftof", "rightof"}
+    | {"on", "lies", "stands", "was", "above", "i", "you", "we"}
+)
+_IGNORED = frozenset(
+    {
+        "the",
+        "a",
+        "an",
+        "box",
+        "one",
+        "of",
+        "to",
+        "in",
+        "at",
+        "is",
+        "are",
+        "with",
+        "and",
+        "which",
+        "from",
+        "side",
+        "end",
+        "row",
+        "column",
+        "shelf",
+        "corner",
+        "edge",
+        "on",
+        "number",
+        "id",
+        "i",
+        "you",
+        "me",
+        "it",
+        "my",
+        "do",
+        "should",
+        "would",
+        "that",
+        "there",
+        "something",
+        "any",
+        "some",
+        "has",
+        "have",
+        "having",
+        "counting",
+        "count",
+        "starting",
+        "start",
+        "counted",
+        "standing",
+        "stands",
+        "sits",
+        "sitting",
+        "rest",
+        "rests",
+        "resting",
+        "lying",
+        "placed",
+        "stacked",
+        "for",
+        "want",
+        "can",
+        "could",
+        "will",
+        "am",
+        "be",
+        "we",
+        "us",
+        "let",
+    }
+)
+
+
+def parse(text: str) -> Parsed:
+    """Parse one utterance; never raises."""
+    norm = normalise(text)
+    if norm.too_long:
+        return Parsed(intent=Intent.UNKNOWN, understood=False, reason="too long", normalised=norm)
+    toks = list(norm.tokens)
+    if not toks:
+        return Parsed(intent=Intent.UNKNOWN, understood=False, reason="empty", normalised=norm)
+    if norm.n_unknown and norm.n_unknown * 2 >= max(norm.n_words, 1):
+        return Parsed(
+            intent=Intent.UNKNOWN, understood=False, reason="unknown words", normalised=norm
+        )
+    joined = " ".join(toks)
+    plain = norm.plain
+
+    # Safety first: a stop anywhere wins ("stop, what are you doing").
+    if "stop" in toks and not re.search(r"\bnot stop\b", joined):
+        return Parsed(intent=Intent.STOP, normalised=norm)
+    if "cancel" in toks:
+        return Parsed(intent=Intent.CANCEL, normalised=norm)
+
+    if _HELP_RE.search(plain):
+        return Parsed(intent=Intent.HELP, normalised=norm)
+    topic: StatusTopic | None = None
+    if _TODO_RE.search(plain):
+        topic = "todo"
+    elif _WHY_RE.search(plain):
+        topic = "why"
+    elif _DOING_RE.search(plain):
+        topic = "doing"
+    if topic is not None:
+        return Parsed(intent=Intent.STATUS, status_topic=topic, normalised=norm)
+
+    if "resume" in toks or re.search(r"\bnot stop\b", joined):
+        return Parsed(intent=Intent.RESUME, normalised=norm)
+
+    # Yes / no, alone or in front of a box description ("no, the left one").
+    rest = toks
+    lead: Intent | None = None
+    if joined in _YES_UTTERANCES:
+        return Parsed(intent=Intent.YES, normalised=norm)
+    if joined in _NO_UTTERANCES:
+        return Parsed(intent=Intent.NO, normalised=norm)
+    if toks[0] in ("yes", "no"):
+        lead = Intent.YES if toks[0] == "yes" else Intent.NO
+        rest = toks[1:]
+        tail = " ".join(rest)
+        if tail in _YES_UTTERANCES or tail in _NO_UTTERANCES or not rest:
+            return Parsed(intent=lead, normalised=norm)
+
+    ref_toks, verb = _strip_verbs(rest)
+    all_boxes = bool(
+        {"all", "everything"} & set(rest)
+        or re.search(r"\bclear (the )?shelf\b", joined)
+        or (verb == "clear" and not ref_toks)
+        or re.search(r"\bclear (it|them)\b", joined)
+    )
+    if all_boxes and verb != "hold" and not re.search(r"\b(number|box) \d", joined):
+        return Parsed(intent=Intent.CLEAR, normalised=norm)
+
+    ref, _n_unparsed = _parse_ref(ref_toks, 0)
+    if ref.is_empty():
+        if "help" in toks:
+            return Parsed(intent=Intent.HELP, normalised=norm)
+        if "status" in toks:
+            return Parsed(intent=Intent.STATUS, status_topic="doing", normalised=norm)
+        if verb is not None:
+            # "take it" with nothing else: a box is meant but not said.
+            intent = Intent.STABILISE if verb == "hold" else Intent.EXTRACT
+            return Parsed(intent=intent, ref=RefExpr(), normalised=norm)
+        if lead is not None:
+            return Parsed(intent=lead, normalised=norm)
+        return Parsed(
+            intent=Intent.UNKNOWN,
+            understood=False,
+            reason="no request found",
+            normalised=norm,
+        )
+    if plain.split()[0] in _QUESTION_START and verb is None:
+        # "what colour is box 3?": a question about a box, not a request.
+        return Parsed(intent=Intent.UNKNOWN, understood=False, reason="question", normalised=norm)
+    if verb == "hold":
+        return Parsed(intent=Intent.STABILISE, ref=ref, normalised=norm)
+    if verb is not None:
+        return Parsed(intent=Intent.EXTRACT, ref=ref, normalised=norm)
+    return Parsed(intent=None, ref=ref, normalised=norm)
+
+
+def _strip_verbs(toks: list[str]) -> tuple[list[str], str | None]:
+    """Remove intent verbs; the first one decides between extract and hold."""
+    verb: str | None = None
+    out: list[str] = []
+    for i, t in enumerate(toks):
+        prev = toks[i - 1] if i else ""
+        if t in _HOLD_VERBS or t in _EXTRACT_VERBS:
+            if prev in ("box", "one", "that", "which", "is", "are") and t == "hold":
+                out.append("under")  # "the box that holds box 3"
+                continue
+            if verb is None:
+                verb = "hold" if t in _HOLD_VERBS else t
+            continue
+        out.append(t)
+    if verb == "clear":
+        verb = "clear"
+    return out, verb
+
+
+def _parse_ref(toks: list[str], depth: int) -> tuple[RefExpr, int]:
+    """A referring expression from tokens, and how many tokens meant nothing."""
+    # Split at the first relation word that is followed by a description of a box.
+    for i, t in enumerate(toks):
+        kind = _relation_kind(toks, i)
+        if kind is None:
+            continue
+        anchor_toks = toks[i + 1 :]
+        if depth < _MAX_DEPTH:
+            anchor, n_a = _parse_ref(anchor_toks, depth + 1)
+            if not anchor.is_empty():
+                head, n_h = _parse_head(toks[:i])
+                return replace(head, relation=Relation(kind=kind, anchor=anchor)), n_h + n_a
+        # "the box on top" / "the one underneath": a position, not a relation.
+        toks = [*toks[:i], _RELATION_AS_POSITION.get(t, t), *toks[i + 1 :]]
+        break
+    return _parse_head(toks)
+
+
+_RELATION_WORDS: dict[str, RelationKind] = {
+    "ontopof": "on",
+    "above": "on",
+    "under": "under",
+    "leftof": "left_of",
+    "rightof": "right_of",
+    "next": "next_to",
+    "by": "next_to",
+}
+_RELATION_AS_POSITION = {"ontopof": "top", "above": "top", "under": "bottom"}
+
+
+def _relation_kind(toks: list[str], i: int) -> RelationKind | None:
+    t = toks[i]
+    nxt = toks[i + 1] if i + 1 < len(toks) else ""
+    nxt2 = toks[i + 2] if i + 2 < len(toks) else ""
+    if t in _RELATION_WORDS:
+        if t == "next" and nxt in ("box", "one", "") and nxt2 in ("", "box", "one"):
+            return None  # "the next box" (status) or "next one"
+        return _RELATION_WORDS[t]
+    if t == "on":
+        if nxt in _POSITION_WORDS or nxt in _PLACE_NOUNS:
+            return None
+        if nxt in ("the", "a") and (nxt2 in _POSITION_WORDS or nxt2 in _PLACE_NOUNS):
+            return None
+        if nxt == "top":
+            return None
+        if nxt in _NP_START or nxt.isdigit():
+            return "on"
+    return None
+
+
+def _parse_head(toks: list[str]) -> tuple[RefExpr, int]:  # noqa: PLR0915 - one branch a word class
+    ids: list[int] = []
+    colours: list[str] = []
+    label: bool | None = None
+    size: Size | None = None
+    h: Horizontal | None = None
+    v: Vertical | None = None
+    middle = False
+    ordinal: Ordinal | None = None
+    deictic = False
+    pronoun = False
+    unparsed = 0
+    side_word = _from_side(toks)
+    n = len(toks)
+    i = 0
+    while i < n:
+        t = toks[i]
+        prev = toks[i - 1] if i else ""
+        nxt = toks[i + 1] if i + 1 < n else ""
+        if t.isdigit():
+            k = int(t)
+            after = toks[i + 1 : i + 4]
+            if "from" in after and prev not in ("box", "number", "id"):
+                ordinal = _make_ordinal(k, side_word, toks)
+            else:
+                ids.append(k)
+        elif t.startswith("ord") and (t[3:].isdigit() or t[3:] == "last"):
+            k_or_none = None if t[3:] == "last" else int(t[3:])
+            ordinal = _make_ordinal(k_or_none, side_word, toks)
+        elif t in _COLOURS:
+            colours.append(t)
+        elif t == "label":
+            neg = prev in ("without", "no", "not") or (
+                i >= 2 and toks[i - 2] in ("without", "no") and prev in ("a", "any", "the")
+            )
+            label = not neg
+        elif t == "unlabelled":
+            label = False
+        elif t in ("small", "medium", "large"):
+            size = t  # type: ignore[assignment]
+        elif t in ("left", "right"):
+            if side_word is None or not _is_from_side(toks, i):
+                h = t  # type: ignore[assignment]
+        elif t == "center":
+            h = "center"
+        elif t == "middle":
+            middle = True
+        elif t in ("top", "bottom"):
+            if side_word is None or not _is_from_side(toks, i):
+                v = t  # type: ignore[assignment]
+        elif t in ("this", "here"):
+            deictic = True
+        elif t == "that":
+            if nxt in _RELATIVE_AFTER_THAT:
+                pass  # "the box that is on top of ...": a relative clause
+            else:
+                deictic = True
+        elif t == "there":
+            if prev not in ("is", "are") and nxt not in ("is", "are"):
+                deictic = True
+        elif t == "it" and all(x in ("it", "there", "here", "the", "one") for x in toks):
+            pronoun = True
+        elif t in ("without", "no", "not", "other", "another") or t in _IGNORED:
+            pass
+        else:
+            unparsed += 1
+        i += 1
+    if middle:
+        if h is None and v is not None:
+            h = "center"
+        elif v is None and h is not None:
+            v = "middle"
+        elif h is not None and v is not None:
+            pass
+        else:
+            # "the middle one": middle column, then its middle box (resolver).
+            pass
+    if h is not None or v is not None:
+        middle = middle and h is None and v is None
+    ref = RefExpr(
+        ids=tuple(ids),
+        colours=tuple(dict.fromkeys(colours)),
+        label=label,
+        size=size,
+        h=h,
+        v=v,
+        middle=middle,
+        ordinal=ordinal,
+        deictic=deictic and not pronoun,
+        pronoun=pronoun,
+    )
+    return ref, unparsed
+
+
+def _from_side(toks: list[str]) -> Side | None:
+    for i, t in enumerate(toks):
+        if t == "from":
+            for nxt in toks[i + 1 : i + 3]:
+                if nxt in ("left", "right", "top", "bottom"):
+                    return nxt  # type: ignore[return-value]
+    return None
+
+
+def _is_from_side(toks: list[str], i: int) -> bool:
+    before = toks[max(0, i - 2) : i]
+    return "from" in before
+
+
+def _make_ordinal(k: int | None, side: Side | None, toks: list[str]) -> Ordinal:
+    if side is None:
+        level_noun = "row" in toks
+        if k is None:
+            return (
+                Ordinal(k=1, axis="z", side="top")
+                if level_noun
+                else Ordinal(k=1, axis="x", side="right")
+            )
+        return (
+            Ordinal(k=k, axis="z", side="bottom")
+            if level_noun
+            else Ordinal(k=k, axis="x", side="left")
+        )
+    axis: Literal["x", "z"] = "x" if side in ("left", "right") else "z"
+    if k is None:
+        opposite: dict[Side, Side] = {
+            "left": "right",
+            "right": "left",
+            "top": "bottom",
+            "bottom": "top",
+        }
+        return Ordinal(k=1, axis=axis, side=opposite[side])
+    return Ordinal(k=k, axis=axis, side=side)

@@ -1,0 +1,48 @@
+"""The TTS worker process: one pyttsx3 engine, one JSON line in and out per request.
+
+Run by :class:`interaction.speech.tts.TtsWorker`; pyttsx3's own prints go to
+stderr so that stdout carries only the replies.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import sys
+from pathlib import Path
+
+
+def main() -> int:
+    settings = json.loads(sys.argv[1]) if len(sys.argv) > 1 else {}
+    reply_out = sys.stdout
+    sys.stdout = sys.stderr  # pyttsx3 prints "Audio saved to ..."
+    try:
+        import pyttsx3
+    except ImportError:
+        print(
+            json.dumps({"ok": False, "error": "pip install pyttsx3 (and Debian espeak-ng)"}),
+            file=reply_out,
+            flush=True,
+        )
+        return 1
+    engine = pyttsx3.init()
+    with contextlib.suppress(Exception):  # an unknown voice keeps espeak-ng's default
+        engine.setProperty("voice", settings.get("voice", "gmw/en-us"))
+    engine.setProperty("rate", int(settings.get("rate", 150)))
+    for line in sys.stdin:
+        try:
+            req = json.loads(line)
+            out = Path(req["wav"])
+            text = str(req["text"]).strip() or " "
+            engine.save_to_file(text, str(out))
+            engine.runAndWait()
+            ok = out.is_file() and out.stat().st_size > 44
+            reply = {"ok": ok, "error": None if ok else "no audio written"}
+        except (KeyError, ValueError, OSError, RuntimeError) as e:
+            reply = {"ok": False, "error": f"{type(e).__name__}: {e}"}
+        print(json.dumps(reply), file=reply_out, flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

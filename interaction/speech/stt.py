@@ -1,0 +1,363 @@
+"""Speech-to-text behind one interface: pocketsphinx (default, JSGF grammar) and vosk.
+
+Owns the command grammar spoken to the robot (:func:`command_jsgf`, generated
+from the command vocabulary and the current box ids) and the rejection of what
+is not a command: audio that is too long or silent is not decoded, and the
+grammar has a garbage loop of short filler words, so speech outside the
+vocabulary decodes to garbage words and is reported as not understood.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal, Protocol
+
+import numpy as np
+import numpy.typing as npt
+
+from interaction.errors import BackendMissing, InteractionConfigError, ModelMissing
+from interaction.speech.audio import TARGET_RATE_HZ, read_wav, resample, speech_seconds
+from sim.scene import COLORS
+
+NUMBER_WORDS = [
+    "zero",
+    "one",
+    "two",
+    "three",
+    "four",
+    "five",
+    "six",
+    "seven",
+    "eight",
+    "nine",
+    "ten",
+    "eleven",
+    "twelve",
+    "thirteen",
+    "fourteen",
+    "fifteen",
+    "sixteen",
+    "seventeen",
+    "eighteen",
+    "nineteen",
+    "twenty",
+]
+ORDINAL_WORDS = ("first", "second", "third", "fourth", "fifth", "sixth")
+#: Short words the garbage loop is made of; none is a command word.
+GARBAGE_WORDS = [
+    "ah",
+    "oh",
+    "uh",
+    "eh",
+    "um",
+    "it",
+    "is",
+    "in",
+    "at",
+    "as",
+    "so",
+    "we",
+    "me",
+    "be",
+    "see",
+    "say",
+    "day",
+    "way",
+    "my",
+    "how",
+    "all",
+    "far",
+    "car",
+    "fun",
+    "sun",
+    "man",
+    "ship",
+    "shoe",
+    "zoo",
+    "thin",
+    "kill",
+    "will",
+    "look",
+    "good",
+    "put",
+]
+
+#: Phrases of the spoken command vocabulary (the round-trip set uses these forms).
+FIXED_COMMANDS = (
+    "stop",
+    "halt",
+    "wait",
+    "resume",
+    "continue",
+    "cancel",
+    "never mind",
+    "help",
+    "yes",
+    "no",
+    "clear the shelf",
+    "what are you doing",
+    "why that order",
+    "what should i do",
+)
+
+
+def number_word(n: int) -> str:
+    """Box ids as spoken words (1-59)."""
+    if n < len(NUMBER_WORDS):
+        return NUMBER_WORDS[n]
+    tens = {2: "twenty", 3: "thirty", 4: "forty", 5: "fifty"}[n // 10]
+    return tens if n % 10 == 0 else f"{tens} {NUMBER_WORDS[n % 10]}"
+
+
+def command_jsgf(box_ids: Sequence[int]) -> str:
+    """The JSGF grammar of spoken commands for a scene with these box ids."""
+    nums = " | ".join(sorted({number_word(i) for i in box_ids if 0 < i < 60})) or "one"
+    colours = " | ".join(COLORS)
+    fixed = " | ".join(FIXED_COMMANDS)
+    ords = " | ".join(ORDINAL_WORDS)
+    return f"""#JSGF V1.0;
+grammar shelfmate;
+public <utterance> = <command> | <garbage>;
+<command> = [please] <request> [please];
+<request> = {fixed} | <act> <ref> | <ref>;
+<act> = take | grab | pick up | remove | hold | steady | stabilize;
+<ref> = box <num> | number <num> | the <desc> (box | one) [<rel> <anchor>]
+      | the [<desc>] (box | one) <rel> <anchor>
+      | (this | that) (one | box) | <ord> [box] from the (left | right)
+      | the (top | bottom) one | the one on the (left | right);
+<anchor> = box <num> | the <colour> (box | one);
+<rel> = on top of | under | next to | left of | right of;
+<desc> = <size> | <colour> | <size> <colour> | <pos> | <pos> <colour> | <pos> <pos>;
+<size> = small | medium | large | biggest | smallest;
+<pos> = top | bottom | left | right | middle | highest | lowest;
+<colour> = {colours};
+<ord> = {ords};
+<num> = {nums};
+<garbage> = <gw>+;
+<gw> = {" | ".join(GARBAGE_WORDS)};
+"""
+
+
+def phrase_list(box_ids: Sequence[int]) -> list[str]:
+    """The vocabulary as a vosk phrase list (every command word, plus "[unk]")."""
+    words: set[str] = set()
+    for phrase in FIXED_COMMANDS:
+        words.update(phrase.split())
+    for n in box_ids:
+        words.update(number_word(n).split())
+    words.update(COLORS)
+    words.update(ORDINAL_WORDS)
+    words.update(
+        [
+            "take",
+            "grab",
+            "pick",
+            "up",
+            "remove",
+            "hold",
+            "steady",
+            "stabilize",
+            "box",
+            "number",
+            "the",
+            "this",
+            "that",
+            "one",
+            "from",
+            "left",
+            "right",
+            "top",
+            "bottom",
+            "middle",
+            "highest",
+            "lowest",
+            "on",
+            "of",
+            "under",
+            "next",
+            "to",
+            "small",
+            "medium",
+            "large",
+            "biggest",
+            "smallest",
+            "please",
+        ]
+    )
+    return [*sorted(words), "[unk]"]
+
+
+@dataclass(frozen=True, kw_only=True)
+class SttConfig:
+    """Speech-to-text settings.
+
+    Attributes:
+        backend: "pocketsphinx" (default) or "vosk".
+        vosk_model_dir: the vosk model directory (config key ``stt.vosk_model_dir``).
+        max_audio_s: longer audio is not decoded ("nothing understood").
+        min_speech_s: less loud audio than this is silence.
+        box_ids: the ids in the grammar when no scene is given.
+        max_hmm_per_frame: pocketsphinx search bound (``maxhmmpf``); lower is faster.
+    """
+
+    backend: Literal["pocketsphinx", "vosk"] = "pocketsphinx"
+    vosk_model_dir: Path | None = None
+    max_audio_s: float = 10.0
+    min_speech_s: float = 0.15
+    box_ids: tuple[int, ...] = field(default_factory=lambda: tuple(range(1, 41)))
+    max_hmm_per_frame: int = 3000
+
+    def __post_init__(self) -> None:
+        if self.backend not in ("pocketsphinx", "vosk"):
+            raise InteractionConfigError(
+                f"stt.backend must be 'pocketsphinx' or 'vosk', got {self.backend!r}"
+            )
+        if not self.max_audio_s > 0:
+            raise InteractionConfigError(f"stt.max_audio_s must be > 0, got {self.max_audio_s}")
+        if self.min_speech_s < 0:
+            raise InteractionConfigError(f"stt.min_speech_s must be >= 0, got {self.min_speech_s}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Transcript:
+    """What was heard: ``text`` only when ``understood``; ``reason`` otherwise."""
+
+    text: str | None
+    understood: bool
+    reason: str
+    audio_s: float
+    decode_s: float = 0.0
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "text": self.text,
+            "understood": self.understood,
+            "reason": self.reason,
+            "audio_s": round(self.audio_s, 3),
+            "decode_s": round(self.decode_s, 3),
+        }
+
+
+class SpeechToText(Protocol):
+    """A speech-to-text backend."""
+
+    def transcribe(self, samples: npt.NDArray[np.float64], rate: int) -> Transcript: ...
+
+
+class _Gate:
+    def __init__(self, config: SttConfig) -> None:
+        self.config = config
+
+    def gate(self, x: npt.NDArray[np.float64], rate: int) -> Transcript | None:
+        dur = len(x) / rate if rate else 0.0
+        if dur > self.config.max_audio_s:
+            return Transcript(text=None, understood=False, reason="too long", audio_s=dur)
+        if dur == 0 or speech_seconds(x, rate) < self.config.min_speech_s:
+            return Transcript(text=None, understood=False, reason="silence", audio_s=dur)
+        return None
+
+
+class PocketsphinxStt(_Gate):
+    """pocketsphinx 5 with the shipped en-us model and the command JSGF grammar."""
+
+    def __init__(self, config: SttConfig | None = None, box_ids: Sequence[int] | None = None):
+        super().__init__(config or SttConfig())
+        self.box_ids = tuple(box_ids) if box_ids is not None else self.config.box_ids
+        try:
+            import pocketsphinx
+        except ImportError as e:
+            raise BackendMissing("the pocketsphinx backend needs: pip install pocketsphinx") from e
+        # maxhmmpf bounds the search per frame: the garbage loop otherwise makes long
+        # out-of-vocabulary speech take seconds to decode.
+        self._decoder = pocketsphinx.Decoder(
+            lm=None, loglevel="FATAL", maxhmmpf=self.config.max_hmm_per_frame
+        )
+        self._decoder.add_jsgf_string("commands", command_jsgf(self.box_ids))
+        self._decoder.activate_search("commands")
+
+    def transcribe(self, samples: npt.NDArray[np.float64], rate: int) -> Transcript:
+        """Decode; garbage, silence and too-long audio come back not understood."""
+        gated = self.gate(samples, rate)
+        if gated is not None:
+            return gated
+        t0 = time.perf_counter()
+        pcm = (np.clip(resample(samples, rate), -1, 1) * 32767).astype("<i2")
+        d = self._decoder
+        d.start_utt()
+        # full_utt=False: with True, pocketsphinx 5 finds no final state on whole buffers.
+        for k in range(0, len(pcm), 4096):
+            d.process_raw(pcm[k : k + 4096].tobytes(), False, False)
+        d.end_utt()
+        hyp = d.hyp()
+        dt = time.perf_counter() - t0
+        dur = len(samples) / rate
+        text = hyp.hypstr.strip() if hyp is not None else ""
+        if not text:
+            return Transcript(
+                text=None, understood=False, reason="no match", audio_s=dur, decode_s=dt
+            )
+        if any(w in GARBAGE_WORDS for w in text.split()):
+            return Transcript(
+                text=None, understood=False, reason="not a command", audio_s=dur, decode_s=dt
+            )
+        return Transcript(text=text, understood=True, reason="ok", audio_s=dur, decode_s=dt)
+
+
+class VoskStt(_Gate):
+    """vosk (Kaldi) with a model directory from config and the command phrase list."""
+
+    def __init__(self, config: SttConfig, box_ids: Sequence[int] | None = None):
+        super().__init__(config)
+        d = config.vosk_model_dir
+        if d is None:
+            raise ModelMissing(
+                "stt.vosk_model_dir is not set: the vosk backend needs a model directory "
+                "(no English vosk model ships on PyPI; use backend 'pocketsphinx')"
+            )
+        if not Path(d).is_dir():
+            raise ModelMissing(f"stt.vosk_model_dir: no vosk model directory at {d}")
+        try:
+            import vosk
+        except ImportError as e:
+            raise BackendMissing("the vosk backend needs: pip install vosk") from e
+        vosk.SetLogLevel(-1)
+        self.box_ids = tuple(box_ids) if box_ids is not None else config.box_ids
+        self._model = vosk.Model(str(d))
+        self._phrases = json.dumps(phrase_list(self.box_ids))
+        self._vosk = vosk
+
+    def transcribe(self, samples: npt.NDArray[np.float64], rate: int) -> Transcript:
+        gated = self.gate(samples, rate)
+        if gated is not None:
+            return gated
+        t0 = time.perf_counter()
+        rec = self._vosk.KaldiRecognizer(self._model, TARGET_RATE_HZ, self._phrases)
+        pcm = (np.clip(resample(samples, rate), -1, 1) * 32767).astype("<i2").tobytes()
+        rec.AcceptWaveform(pcm)
+        text = str(json.loads(rec.FinalResult()).get("text", "")).strip()
+        dt = time.perf_counter() - t0
+        dur = len(samples) / rate
+        if not text or "[unk]" in text:
+            return Transcript(
+                text=None, understood=False, reason="not a command", audio_s=dur, decode_s=dt
+            )
+        return Transcript(text=text, understood=True, reason="ok", audio_s=dur, decode_s=dt)
+
+
+def create_stt(
+    config: SttConfig | None = None, box_ids: Sequence[int] | None = None
+) -> SpeechToText:
+    """The configured backend."""
+    config = config or SttConfig()
+    if config.backend == "vosk":
+        return VoskStt(config, box_ids)
+    return PocketsphinxStt(config, box_ids)
+
+
+def transcribe_file(stt: SpeechToText, path: str | Path) -> Transcript:
+    x, rate = read_wav(path)
+    return stt.transcribe(x, rate)

@@ -1,0 +1,121 @@
+"""Grounding: the shipped case files, robustness, dialogue follow-ups, the CLI."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from interaction.dialogue import Dialogue, ground
+from interaction.evaluate import CASE_FILES, data_path, evaluate_grounding, load_cases
+from interaction.types import MOTION_INTENTS, Intent
+from station.cli import main
+from tests.interaction.build_cases import SCENE_A
+
+
+@pytest.mark.parametrize("name", ["cases", "heldout"])
+def test_case_file_accuracy_is_at_least_95_percent(name: str) -> None:
+    cases = load_cases(data_path(CASE_FILES[name]))
+    result = evaluate_grounding(cases)
+    assert result["accuracy"] >= 0.95, result["failures"]
+    assert result["rules_latency_ms"]["p95"] <= 5.0
+
+
+def test_case_file_covers_every_category_with_150_cases() -> None:
+    cases = load_cases(data_path(CASE_FILES["cases"]))
+    assert len(cases) >= 150
+    cats = {c.category for c in cases}
+    assert {
+        "number",
+        "colour",
+        "size",
+        "label",
+        "position",
+        "ordinal",
+        "relation",
+        "deictic",
+        "answer",
+        "command",
+        "status",
+        "unknown",
+    } <= cats
+    assert any(c.expect["clarify"] for c in cases)
+    assert any(c.expect["ask_to_point"] for c in cases)
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "",
+        " \t\n",
+        "x" * 10_000,
+        "\x00\x01\x02\x1b\x7f",
+        "bonjour, prends la boîte bleue",
+        "请把蓝色的箱子给我",
+        "Nimm die blaue Kiste",
+        "\u202e\u200b",
+        "🙂🙂🙂",
+    ],
+)
+def test_junk_input_is_unknown_and_never_moves(text: str) -> None:
+    g = ground(SCENE_A, text)
+    assert g.intent is Intent.UNKNOWN
+    assert g.intent not in MOTION_INTENTS
+    assert g.reply
+
+
+def test_issue_example_question_names_candidates_with_positions() -> None:
+    g = ground(SCENE_A, "the blue one")
+    assert g.question == (
+        "There are two blue boxes: box 2 at the top left and box 5 at the bottom right. Which one?"
+    )
+    assert g.candidates == (2, 5)
+
+
+def test_follow_up_answers_resolve_against_pending_candidates() -> None:
+    d = Dialogue()
+    assert d.ground(SCENE_A, "take the blue box").clarify
+    g = d.ground(SCENE_A, "the top one")
+    assert (g.intent, g.target) == (Intent.EXTRACT, 2)
+    assert d.pending is None
+    assert d.ground(SCENE_A, "hold it").target == 2
+
+
+def test_deictic_without_point_asks_to_point_then_point_resolves() -> None:
+    d = Dialogue()
+    g = d.ground(SCENE_A, "this one")
+    assert g.ask_to_point
+    assert g.target is None
+    g = d.ground(SCENE_A, "here", point=(0.8, 0.0, 0.1))
+    assert g.target == 5
+
+
+def test_ground_cli_prints_one_json_object(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    scene = SCENE_A.save(tmp_path / "scene.json")
+    assert main(["ground", str(scene), "the blue one there", "--point", "0.8,0,0.1", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["intent"] == "extract"
+    assert out["target"] == 5
+    assert out["source"] == "rules"
+    assert set(out) >= {"intent", "target", "candidates", "question", "ask_to_point", "source"}
+
+
+def test_ground_cli_bad_point_is_a_one_line_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    scene = SCENE_A.save(tmp_path / "scene.json")
+    assert main(["ground", str(scene), "box 3", "--point", "1,2", "--json"]) == 2
+    assert capsys.readouterr().out == ""
+
+
+def test_eval_grounding_cli_reports_accuracy_and_latency(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert main(["eval", "grounding", "heldout", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["cases"] >= 60
+    assert "per_category" in out
+    assert "p95" in out["rules_latency_ms"]

@@ -1,0 +1,92 @@
+"""Speech: real espeak-ng (pyttsx3 worker) -> real pocketsphinx, and rejection of junk."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from interaction.errors import ModelMissing
+from interaction.speech.audio import read_wav, write_wav
+from interaction.speech.stt import PocketsphinxStt, SttConfig, VoskStt, command_jsgf
+from interaction.speech.tts import TtsWorker
+
+PHRASES = [
+    "take box three",
+    "stop",
+    "clear the shelf",
+    "the small blue box",
+    "third from the left",
+    "what are you doing",
+    "hold box seven",
+    "cancel",
+]
+
+
+@pytest.fixture(scope="module")
+def stt() -> PocketsphinxStt:
+    return PocketsphinxStt(box_ids=range(1, 13))
+
+
+def test_round_trip_of_command_phrases(stt: PocketsphinxStt, tmp_path: Path) -> None:
+    heard = []
+    with TtsWorker() as tts:
+        for i, text in enumerate(PHRASES):
+            x, rate = read_wav(tts.synthesize(text, tmp_path / f"{i}.wav"))
+            heard.append(stt.transcribe(x, rate).text)
+    exact = sum(h == p for h, p in zip(heard, PHRASES, strict=True))
+    assert exact >= len(PHRASES) - 1, list(zip(PHRASES, heard, strict=True))
+
+
+@pytest.mark.parametrize("kind", ["silence", "noise", "hum", "too long"])
+def test_junk_audio_is_nothing_understood(stt: PocketsphinxStt, kind: str) -> None:
+    rng = np.random.default_rng(1)
+    rate = 16000
+    sig = {
+        "silence": np.zeros(rate),
+        "noise": rng.normal(0, 0.1, 2 * rate),
+        "hum": 0.2 * np.sin(2 * np.pi * 50 * np.arange(2 * rate) / rate),
+        "too long": rng.normal(0, 0.1, 30 * rate),
+    }[kind]
+    tr = stt.transcribe(sig, rate)
+    assert not tr.understood
+    assert tr.text is None
+
+
+def test_out_of_vocabulary_speech_is_not_a_command(stt: PocketsphinxStt, tmp_path: Path) -> None:
+    with TtsWorker() as tts:
+        x, rate = read_wav(tts.synthesize("the weather is lovely today", tmp_path / "w.wav"))
+    assert not stt.transcribe(x, rate).understood
+
+
+def test_tts_worker_keeps_pyttsx3_prints_off_our_stdout(
+    tmp_path: Path, capfd: pytest.CaptureFixture[str]
+) -> None:
+    with TtsWorker() as tts:
+        tts.synthesize("stop", tmp_path / "a.wav")
+        tts.synthesize("resume", tmp_path / "b.wav")
+    assert capfd.readouterr().out == ""
+    assert (tmp_path / "a.wav").stat().st_size > 1000
+    assert (tmp_path / "b.wav").stat().st_size > 1000
+
+
+def test_vosk_without_model_dir_names_the_config_key(tmp_path: Path) -> None:
+    with pytest.raises(ModelMissing, match=r"stt\.vosk_model_dir"):
+        VoskStt(SttConfig(backend="vosk"))
+    with pytest.raises(ModelMissing, match=r"stt\.vosk_model_dir"):
+        VoskStt(SttConfig(backend="vosk", vosk_model_dir=tmp_path / "nope"))
+
+
+def test_grammar_holds_the_scene_ids() -> None:
+    g = command_jsgf([3, 21])
+    assert "three" in g
+    assert "twenty one" in g
+    assert "<garbage>" in g
+
+
+def test_write_then_read_wav_round_trips(tmp_path: Path) -> None:
+    x = 0.5 * np.sin(np.arange(1600) / 10)
+    y, rate = read_wav(write_wav(tmp_path / "s.wav", x, 16000))
+    assert rate == 16000
+    assert np.allclose(x, y, atol=1e-4)
