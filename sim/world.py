@@ -42,6 +42,9 @@ PALETTE_RGB: dict[str, tuple[float, float, float]] = {
 SHELF_RGB = (0.30, 0.33, 0.38)
 LABEL_RGB = (0.97, 0.97, 0.97)
 WALL_RGB = (0.80, 0.78, 0.72)
+FLOOR_RGB = (0.55, 0.55, 0.53)
+#: The lowest board stands 10 cm above the floor.
+FLOOR_Z_M = -0.10
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -132,11 +135,14 @@ class ShelfWorld:
 
     # --- building -------------------------------------------------------
     def _static_box(
-        self, half: tuple[float, float, float], centre: tuple[float, float, float]
+        self,
+        half: tuple[float, float, float],
+        centre: tuple[float, float, float],
+        rgb: tuple[float, float, float] = SHELF_RGB,
     ) -> int:
         c = self.client
         col = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half)
-        vis = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=(*SHELF_RGB, 1))
+        vis = c.createVisualShape(pybullet.GEOM_BOX, halfExtents=half, rgbaColor=(*rgb, 1))
         body = int(c.createMultiBody(0, col, vis, basePosition=centre))
         c.changeDynamics(
             body,
@@ -164,6 +170,12 @@ class ShelfWorld:
         bodies.append(
             self._static_box(
                 (s.width / 2 + p, s.depth / 2, t / 2), (s.width / 2, s.depth / 2, s.height + t / 2)
+            )
+        )
+        # The floor the shelf stands on: boxes that fall off the shelf land and lie still.
+        bodies.append(
+            self._static_box(
+                (1.5, 1.5, t / 2), (s.width / 2, s.depth / 2, FLOOR_Z_M - t / 2), FLOOR_RGB
             )
         )
         # The warehouse wall behind the shelf: only seen by the camera, never touched.
@@ -200,11 +212,14 @@ class ShelfWorld:
                     mass, col, vis, basePosition=box.position, baseOrientation=quat, **link_args
                 )
             )
+            # Sleeping: a box that has been still for a while costs nothing until
+            # something touches it (Bullet's deactivation). wake() undoes it.
             c.changeDynamics(
                 body,
                 -1,
                 lateralFriction=self.physics.lateral_friction,
                 spinningFriction=self.physics.spinning_friction,
+                activationState=pybullet.ACTIVATION_STATE_ENABLE_SLEEPING,
             )
             self._bodies[box.id] = body
             self._boxes[box.id] = box
@@ -230,11 +245,21 @@ class ShelfWorld:
         }
 
     def remove_box(self, box_id: int) -> None:
+        """Delete a box; every other box wakes up (it may have rested on this one)."""
         with self.lock:
             body = self.body_of(box_id)
             self.client.removeBody(body)
             del self._bodies[box_id]
             del self._boxes[box_id]
+            self.wake(self.box_ids())
+
+    def wake(self, box_ids: list[int]) -> None:
+        """Wake sleeping boxes (Bullet does not wake a box whose support vanished)."""
+        with self.lock:
+            for box_id in box_ids:
+                self.client.changeDynamics(
+                    self.body_of(box_id), -1, activationState=pybullet.ACTIVATION_STATE_WAKE_UP
+                )
 
     # --- queries ----------------------------------------------------------
     def box_ids(self) -> list[int]:
@@ -334,7 +359,7 @@ class ShelfWorld:
                         id=box_id,
                         size=spec.size,
                         position=tuple(round(v, decimals) for v in pose.position_m),  # type: ignore[arg-type]
-                        yaw_deg=_wrap_yaw(round(pose.yaw_deg, 2) + 0.0),
+                        yaw_deg=_wrap_yaw(pose.yaw_deg),
                         color=spec.color,
                         label=spec.label,
                     )
@@ -343,5 +368,6 @@ class ShelfWorld:
 
 
 def _wrap_yaw(yaw_deg: float) -> float:
-    y = (yaw_deg + 180.0) % 360.0 - 180.0
+    """Into [-180, 180), rounded to 0.01 degree, with no negative zero."""
+    y = round((yaw_deg + 180.0) % 360.0 - 180.0, 2)
     return 0.0 if y == 0.0 else y

@@ -8,7 +8,6 @@ motion after ``protective_stop_after_motions`` motions.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -19,13 +18,15 @@ from hal.interfaces import Arm, FaultLatch
 from hal.lifecycle import State
 from hal.sim.kinematics import (
     H2515_JOINT_SPEED_DEG_S,
-    PEAK_OVER_MEAN,
     TOOL_INTO_SHELF,
     ArmModel,
+    Profile,
     Vec,
+    interp_pose,
+    joint_move_path,
+    linear_move_path,
     matrix_to_quat,
     quat_to_matrix,
-    smoothstep,
 )
 from hal.sim.runtime import SimRuntime
 from hal.types import ArmState, Pose
@@ -63,15 +64,17 @@ class SimArmConfig:
 class _Motion:
     motion_id: int
     t0: float
-    duration_s: float
+    profile: Profile
     qs: list[Vec]  # waypoints, evenly spaced in path parameter
     poses: list[Vec] | None  # TCP transforms for linear moves
     stop_at_s: float | None = None  # injected protective stop time
 
+    @property
+    def duration_s(self) -> float:
+        return self.profile.duration_s
+
     def s_at(self, t: float) -> float:
-        if self.duration_s <= 0:
-            return 1.0
-        return smoothstep((t - self.t0) / self.duration_s)
+        return self.profile.s_at(t - self.t0)
 
     def q_at(self, t: float) -> Vec:
         s = self.s_at(t) * (len(self.qs) - 1)
@@ -107,10 +110,11 @@ class SimArm(Arm):
         with self._lock:
             self._require_configured("state")
             t = self._advance()
-            T = self.model.fk(self._q)
+            q = self._q if self._motion is None else self._motion.q_at(t)
+            T = self.tcp_at(t)
             return ArmState(
                 t_s=t,
-                q_rad=tuple(float(v) for v in self._q),
+                q_rad=tuple(float(v) for v in q),
                 tcp=Pose(tuple(float(v) for v in T[:3, 3]), matrix_to_quat(T[:3, :3])),  # type: ignore[arg-type]
                 moving=self._motion is not None,
                 motion_id=self._next_id - 1,
@@ -126,7 +130,7 @@ class SimArm(Arm):
             if m.stop_at_s is not None:
                 t = min(t, m.stop_at_s)
             if m.poses is not None:
-                return _interp_pose(m.poses, m.s_at(t))
+                return interp_pose(m.poses, m.s_at(t))
             return self.model.fk(m.q_at(t))
 
     def check(self) -> None:
@@ -145,17 +149,10 @@ class SimArm(Arm):
             self._begin_command("move_joint")
             if len(q_rad) != 6 or not 0 < speed_frac <= 1:
                 raise ValueError("move_joint needs 6 angles and 0 < speed_frac <= 1")
-            q0, q1 = self._q.copy(), np.asarray(q_rad, dtype=float)
-            qs = [q0 + (q1 - q0) * k / 10 for k in range(11)]
-            path_m = sum(
-                float(np.linalg.norm(self.model.fk(qs[k + 1])[:3, 3] - self.model.fk(qs[k])[:3, 3]))
-                for k in range(10)
+            qs, profile = joint_move_path(
+                self.model, self._q.copy(), np.asarray(q_rad, dtype=float), speed_frac=speed_frac
             )
-            duration = max(
-                self.model.joint_time_s(q0, q1, speed_frac),
-                PEAK_OVER_MEAN * path_m / (self.config.tcp_speed_cap_mps * speed_frac),
-            )
-            return self._start(qs, None, duration)
+            return self._start(qs, None, profile)
 
     def move_linear(self, target: Pose, *, speed_mps: float | None = None) -> int:
         with self._lock:
@@ -163,26 +160,15 @@ class SimArm(Arm):
             speed = min(speed_mps or self.config.tcp_speed_cap_mps, self.config.tcp_speed_cap_mps)
             if speed <= 0:
                 raise ValueError(f"speed_mps must be > 0, got {speed_mps}")
-            T0 = self.model.fk(self._q)
             T1 = np.eye(4)
             T1[:3, :3] = quat_to_matrix(target.quat_xyzw)
             T1[:3, 3] = target.position_m
-            dist = float(np.linalg.norm(T1[:3, 3] - T0[:3, 3]))
-            n = max(2, math.ceil(dist / 0.02))
-            poses = [_interp_pose([T0, T1], k / n) for k in range(n + 1)]
-            qs = [self._q.copy()]
-            for T in poses[1:]:
-                q = self.model.ik(T, qs[-1])
-                if q is None:
-                    p = tuple(round(float(v), 3) for v in target.position_m)
-                    raise UnreachableError(f"arm: cannot reach {p} on a straight line")
-                qs.append(q)
-            seg_s = (
-                max(self.model.joint_time_s(qs[k], qs[k + 1]) / PEAK_OVER_MEAN for k in range(n))
-                * n
-            )
-            duration = PEAK_OVER_MEAN * max(dist / speed, seg_s)
-            return self._start(qs, poses, duration)
+            path = linear_move_path(self.model, self._q.copy(), T1, speed)
+            if path is None:
+                p = tuple(round(float(v), 3) for v in target.position_m)
+                raise UnreachableError(f"arm: cannot reach {p} on a straight line")
+            qs, poses, profile = path
+            return self._start(qs, poses, profile)
 
     def stop(self) -> None:
         with self._lock:
@@ -200,12 +186,13 @@ class SimArm(Arm):
         self._advance()
         self._latch.check()
 
-    def _start(self, qs: list[Vec], poses: list[Vec] | None, duration: float) -> int:
+    def _start(self, qs: list[Vec], poses: list[Vec] | None, profile: Profile) -> int:
         now = self.runtime.clock.now()
         self._halt(now)
         limit = self.config.protective_stop_after_motions
-        stop_at = now + duration / 2 if limit is not None and self._motions_done >= limit else None
-        m = _Motion(self._next_id, now, duration, qs, poses, stop_at)
+        halfway = now + profile.duration_s / 2
+        stop_at = halfway if limit is not None and self._motions_done >= limit else None
+        m = _Motion(self._next_id, now, profile, qs, poses, stop_at)
         self._next_id += 1
         self._motions_done += 1
         self._motion = m
@@ -233,29 +220,3 @@ class SimArm(Arm):
         if m is not None:
             self._q = m.q_at(t)
             self._motion = None
-
-
-def _interp_pose(poses: list[Vec], s: float) -> Vec:
-    """Pose at path parameter ``s`` along a piecewise path (position lerp, rotation slerp)."""
-    k = s * (len(poses) - 1)
-    i = min(int(k), len(poses) - 2)
-    f = k - i
-    A, B = poses[i], poses[i + 1]
-    T = np.eye(4)
-    T[:3, 3] = (1 - f) * A[:3, 3] + f * B[:3, 3]
-    T[:3, :3] = _slerp(A[:3, :3], B[:3, :3], f)
-    return T
-
-
-def _slerp(Ra: Vec, Rb: Vec, f: float) -> Vec:
-    qa, qb = np.array(matrix_to_quat(Ra)), np.array(matrix_to_quat(Rb))
-    d = float(np.dot(qa, qb))
-    if d < 0:
-        qb, d = -qb, -d
-    if d > 0.9995:
-        q = qa + f * (qb - qa)
-    else:
-        th = math.acos(d)
-        q = (math.sin((1 - f) * th) * qa + math.sin(f * th) * qb) / math.sin(th)
-    q /= np.linalg.norm(q)
-    return quat_to_matrix((float(q[0]), float(q[1]), float(q[2]), float(q[3])))

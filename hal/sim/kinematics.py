@@ -5,8 +5,9 @@ arm with a spherical wrist: 0.80 m upper arm, 0.70 m forearm, plus a 0.28 m wris
 and suction tool. It is not the vendor's kinematic model; it exists so that robot
 times obey the H2515's joint-speed limits and the collaborative TCP speed cap.
 
-Moves use a smoothstep time scaling (peak speed 1.5 x mean), so a move's
-duration is 1.5 x the slowest joint's (or the TCP's) distance over its limit.
+Moves follow a trapezoidal velocity profile: each joint (and the TCP) may
+accelerate to its speed limit, cruise and decelerate; the slowest of them sets
+the move's duration and every other axis is slowed to stay in sync.
 """
 
 from __future__ import annotations
@@ -21,7 +22,48 @@ Vec = npt.NDArray[np.float64]
 
 #: Doosan H2515 joint-speed limits (deg/s), J1..J6.
 H2515_JOINT_SPEED_DEG_S = (100.0, 80.0, 100.0, 180.0, 180.0, 225.0)
-PEAK_OVER_MEAN = 1.5
+#: Seconds for a joint to reach its speed limit (accel = limit / this).
+JOINT_RAMP_S = 0.3
+#: Collaborative TCP acceleration limit, m/s^2.
+TCP_ACCEL_MPS2 = 1.0
+
+
+@dataclass(frozen=True)
+class Profile:
+    """A normalised trapezoidal time scaling: s goes 0 -> 1 in ``duration_s``."""
+
+    duration_s: float
+    ramp_s: float
+
+    def s_at(self, t: float) -> float:
+        T, ta = self.duration_s, self.ramp_s
+        if T <= 0 or t >= T:
+            return 1.0
+        if t <= 0:
+            return 0.0
+        v = 1.0 / (T - ta)  # peak rate, so that the area under the profile is 1
+        if t < ta:
+            return 0.5 * v * t * t / ta
+        if t <= T - ta:
+            return v * (t - ta / 2)
+        return 1.0 - 0.5 * v * (T - t) ** 2 / ta
+
+
+def trapezoid(length: float, v_max: float, a_max: float) -> Profile:
+    """Fastest profile covering ``length`` with speed and acceleration limits."""
+    length = abs(length)
+    if length <= 0:
+        return Profile(0.0, 0.0)
+    if length >= v_max * v_max / a_max:
+        ramp = v_max / a_max
+        return Profile(length / v_max + ramp, ramp)
+    ramp = math.sqrt(length / a_max)
+    return Profile(2 * ramp, ramp)
+
+
+def slowest(profiles: list[Profile]) -> Profile:
+    return max(profiles, key=lambda p: p.duration_s, default=Profile(0.0, 0.0))
+
 
 # Standard DH rows (a_m, alpha_rad, d_m, theta_offset_rad).
 _DH = (
@@ -95,10 +137,74 @@ class ArmModel:
             q = q + np.clip(dq, -0.3, 0.3)
         return None
 
-    def joint_time_s(self, q_a: Vec, q_b: Vec, speed_frac: float = 1.0) -> float:
-        """Time of a synchronised joint move limited by the joint speeds (smoothstep)."""
+    def joint_profile(self, dq: Vec, speed_frac: float = 1.0) -> Profile:
+        """Profile of a synchronised joint move by ``dq`` (rad) within the joint limits."""
         v = np.radians(self.joint_speed_deg_s) * speed_frac
-        return PEAK_OVER_MEAN * float(np.max(np.abs(np.asarray(q_b) - np.asarray(q_a)) / v))
+        return slowest(
+            [
+                trapezoid(float(d), float(vi), float(vi) / JOINT_RAMP_S)
+                for d, vi in zip(dq, v, strict=True)
+            ]
+        )
+
+
+def joint_move_path(
+    model: ArmModel, q_a: Vec, q_b: Vec, n: int = 10, speed_frac: float = 1.0
+) -> tuple[list[Vec], Profile]:
+    """Waypoints of a joint-interpolated move and its profile (joint limits and TCP cap)."""
+    q_a, q_b = np.asarray(q_a, dtype=float), np.asarray(q_b, dtype=float)
+    qs = [q_a + (q_b - q_a) * k / n for k in range(n + 1)]
+    path_m = sum(
+        float(np.linalg.norm(model.fk(qs[k + 1])[:3, 3] - model.fk(qs[k])[:3, 3])) for k in range(n)
+    )
+    tcp = trapezoid(path_m, model.tcp_speed_cap_mps * speed_frac, TCP_ACCEL_MPS2)
+    return qs, slowest([model.joint_profile(q_b - q_a, speed_frac), tcp])
+
+
+def linear_move_path(
+    model: ArmModel, q_a: Vec, T_b: Vec, speed_mps: float
+) -> tuple[list[Vec], list[Vec], Profile] | None:
+    """Joint waypoints, TCP poses and profile of a straight-line move; None if unreachable."""
+    T_a = model.fk(q_a)
+    dist = float(np.linalg.norm(T_b[:3, 3] - T_a[:3, 3]))
+    n = max(2, math.ceil(dist / 0.02))
+    poses = [interp_pose([T_a, T_b], k / n) for k in range(n + 1)]
+    qs = [np.asarray(q_a, dtype=float)]
+    for T in poses[1:]:
+        q = model.ik(T, qs[-1])
+        if q is None:
+            return None
+        qs.append(q)
+    # Each joint's rate along the line, per unit of path parameter, at its worst segment.
+    rates = np.max(np.abs(np.diff(np.asarray(qs), axis=0)), axis=0) * n
+    speed = min(speed_mps, model.tcp_speed_cap_mps)
+    return qs, poses, slowest([model.joint_profile(rates), trapezoid(dist, speed, TCP_ACCEL_MPS2)])
+
+
+def interp_pose(poses: list[Vec], s: float) -> Vec:
+    """Pose at path parameter ``s`` along a piecewise path (position lerp, rotation slerp)."""
+    k = s * (len(poses) - 1)
+    i = min(int(k), len(poses) - 2)
+    f = k - i
+    A, B = poses[i], poses[i + 1]
+    T = np.eye(4)
+    T[:3, 3] = (1 - f) * A[:3, 3] + f * B[:3, 3]
+    T[:3, :3] = _slerp(A[:3, :3], B[:3, :3], f)
+    return T
+
+
+def _slerp(Ra: Vec, Rb: Vec, f: float) -> Vec:
+    qa, qb = np.array(matrix_to_quat(Ra)), np.array(matrix_to_quat(Rb))
+    d = float(np.dot(qa, qb))
+    if d < 0:
+        qb, d = -qb, -d
+    if d > 0.9995:
+        q = qa + f * (qb - qa)
+    else:
+        th = math.acos(d)
+        q = (math.sin((1 - f) * th) * qa + math.sin(f * th) * qb) / math.sin(th)
+    q /= np.linalg.norm(q)
+    return quat_to_matrix((float(q[0]), float(q[1]), float(q[2]), float(q[3])))
 
 
 def _rotvec(R: Vec) -> Vec:
@@ -115,11 +221,6 @@ def _rotvec(R: Vec) -> Vec:
         2 * math.sin(angle)
     )
     return axis * angle
-
-
-def smoothstep(s: float) -> float:
-    s = min(1.0, max(0.0, s))
-    return s * s * (3 - 2 * s)
 
 
 def quat_to_matrix(q: tuple[float, float, float, float]) -> Vec:

@@ -165,6 +165,7 @@ class SimOperator(Operator):
             )
         )
         world.client.changeConstraint(self._hold_constraint, maxForce=self.config.hold_force_n)
+        world.wake([box_id])
         self._holding = box_id
 
     def _let_go(self) -> None:

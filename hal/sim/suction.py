@@ -124,6 +124,7 @@ class SimSuction(Suction):
             return
         T = self.arm.tcp_at(t)
         assert self._constraint is not None
+        world.wake([self._held])  # a sleeping body ignores the constraint pulling it
         world.client.changeConstraint(
             self._constraint,
             jointChildPivot=T[:3, 3].tolist(),

@@ -24,24 +24,40 @@ def _wait(arm: SimArm, clock: SimClock, timeout_s: float = 60.0) -> float:
     return clock.now() - t0
 
 
+def _max_tcp_speed(arm: SimArm, clock: SimClock, dt: float = 0.02) -> tuple[float, float]:
+    """Run the current motion to its end: (seconds it took, highest TCP speed seen)."""
+    t0, last, top = clock.now(), np.asarray(arm.state().tcp.position_m), 0.0
+    while arm.state().moving:
+        clock.advance(dt)
+        p = np.asarray(arm.state().tcp.position_m)
+        top, last = max(top, float(np.linalg.norm(p - last)) / dt), p
+    return clock.now() - t0, top
+
+
 def test_linear_moves_obey_the_tcp_speed_cap(runtime: SimRuntime, clock: SimClock) -> None:
     with SimArm(SimArmConfig(tcp_speed_cap_mps=0.25), runtime) as arm:
         start = arm.state().tcp.position_m
         goal = (start[0] + 0.5, start[1], start[2])
         arm.move_linear(Pose(goal, arm.state().tcp.quat_xyzw), speed_mps=1.0)
-        took = _wait(arm, clock)
-        assert took >= 1.5 * 0.5 / 0.25 - 0.05  # smoothstep peak is 1.5 x mean
+        took, top = _max_tcp_speed(arm, clock)
+        assert took >= 0.5 / 0.25 + 0.25 - 0.02  # cruise at the cap plus the 1 m/s^2 ramps
+        assert top <= 0.25 * 1.02
         assert np.allclose(arm.state().tcp.position_m, goal, atol=1e-3)
 
 
 def test_joint_moves_obey_the_h2515_joint_speed_limits(
     runtime: SimRuntime, clock: SimClock
 ) -> None:
-    with SimArm(SimArmConfig(), runtime) as arm:
+    with SimArm(SimArmConfig(tcp_speed_cap_mps=1.0), runtime) as arm:
         q = arm.state().q_rad
-        arm.move_joint((q[0] + np.radians(80), *q[1:]))  # J1 is limited to 100 deg/s
-        took = _wait(arm, clock)
-        assert took >= 1.5 * 80 / 100 - 0.05
+        arm.move_joint((q[0] + np.radians(80), *q[1:]))
+        took, _ = _max_tcp_speed(arm, clock)
+        assert took >= 0.8 + 0.3 - 0.02  # J1 is limited to 100 deg/s, 0.3 s to reach it
+    with SimArm(SimArmConfig(tcp_speed_cap_mps=0.25), runtime) as arm:
+        q = arm.state().q_rad
+        arm.move_joint((q[0] - np.radians(80), *q[1:]))
+        _, top = _max_tcp_speed(arm, clock)
+        assert top <= 0.25 * 1.05  # in collaborative mode the TCP cap slows joint moves too
 
 
 def test_unreachable_targets_are_refused(runtime: SimRuntime) -> None:

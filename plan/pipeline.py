@@ -1,0 +1,179 @@
+"""From a scene to a plan: BRG by simulation, planning graph, sequences, supports, schedule.
+
+This is where :mod:`sim` (what the twin measured) meets the pure graph logic of
+:mod:`plan.graph` and :mod:`plan.schedule`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import networkx as nx
+
+from plan.graph import (
+    break_knock_on_cycles,
+    build_graph,
+    clearing_order,
+    paper_allocation,
+    paper_support_candidates,
+    removal_set,
+    safe_sequence,
+    top_first,
+)
+from plan.schedule import (
+    Schedule,
+    ScheduleConfig,
+    ideal_parallel_bound_s,
+    schedule_clearing,
+    schedule_fixed,
+    schedule_single,
+)
+from plan.timing import TimingConfig, robot_times
+from sim.brg import BrgConfig, BrgResult, compute_brg
+from sim.scene import Scene
+from sim.twin import Twin
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlanConfig:
+    brg: BrgConfig = field(default_factory=BrgConfig)
+    schedule: ScheduleConfig = field(default_factory=ScheduleConfig)
+    timing: TimingConfig = field(default_factory=TimingConfig)
+    support_k: int = 2
+    #: How many of the target's dependants are tried as holds in the twin.
+    support_trials: int = 6
+
+
+@dataclass(frozen=True)
+class Brg:
+    """The measured graph and the planning graph derived from it."""
+
+    result: BrgResult
+    graph: nx.DiGraph
+    cut_edges: tuple[tuple[int, int], ...]
+
+
+def measure(scene: Scene, config: BrgConfig) -> Brg:
+    """Simulate the BRG and cut knock-on edges that close cycles."""
+    result = compute_brg(scene, config)
+    graph, cut = break_knock_on_cycles(build_graph(result.dependencies), result.onset_s)
+    return Brg(result, graph, tuple(cut))
+
+
+@dataclass(frozen=True)
+class SupportChoice:
+    """Holds tried in the twin: displacement of the other boxes when each is held."""
+
+    ranked: tuple[int, ...]
+    displacement_m: dict[int, float]
+
+
+def simulate_supports(
+    scene: Scene, target: int, candidates: list[int], config: PlanConfig
+) -> SupportChoice:
+    """Hold each candidate while the target is pulled out; least displacement first.
+
+    The criterion of Motoda et al.'s slide-support planner: the hold that keeps
+    the other boxes where they are.
+    """
+    disp: dict[int, float] = {}
+    if candidates:
+        with Twin(scene, config.brg.twin) as twin:
+            for c in candidates:
+                out = twin.extract(
+                    target, max_s=config.brg.max_s, hold=c, speed_mps=config.brg.extract_speed_mps
+                )
+                disp[c] = round(out.total_m(), 4)
+    ranked = tuple(sorted(disp, key=lambda c: (disp[c], c)))
+    return SupportChoice(ranked, disp)
+
+
+def plan_target(scene: Scene, target: int, config: PlanConfig | None = None) -> dict[str, Any]:
+    """The safe sequence and support candidates for extracting ``target``."""
+    cfg = config or PlanConfig()
+    t0 = time.perf_counter()
+    brg = measure(scene, cfg.brg)
+    sequence = safe_sequence(brg.graph, target, top_first(scene))
+    paper = paper_support_candidates(brg.graph, target, cfg.support_k)
+    related = removal_set(brg.graph, target)
+    direct = sorted(set(brg.graph.successors(target)))
+    trials = (direct + sorted(related - set(direct)))[: cfg.support_trials]
+    choice = simulate_supports(scene, target, trials, cfg)
+    return {
+        "target": target,
+        "dependencies": {str(b): list(d) for b, d in brg.result.dependencies.items()},
+        "sequence": sequence,
+        "support_candidates": list(choice.ranked[: cfg.support_k]),
+        "paper_support_candidates": paper,
+        "support_displacement_m": {str(c): d for c, d in choice.displacement_m.items()},
+        "knock_on_edges_cut": [list(e) for e in brg.cut_edges],
+        "mode": brg.result.mode,
+        "brg_seconds": round(brg.result.seconds, 3),
+        "repairs": list(brg.result.repairs),
+        "seconds": round(time.perf_counter() - t0, 3),
+    }
+
+
+@dataclass(frozen=True)
+class Clearing:
+    """A clearing plan and its comparisons."""
+
+    sequence: list[int]
+    schedule: Schedule
+    paper: Schedule
+    robot_only: Schedule
+    human_only: Schedule
+    ideal_s: float
+    brg: Brg
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "sequence": self.sequence,
+            "robot_tasks": self.schedule.boxes_of("robot"),
+            "human_tasks": self.schedule.boxes_of("human"),
+            "schedule": [t.to_json() for t in self.schedule.tasks],
+            "makespan_s": round(self.schedule.makespan_s, 2),
+            "paper_allocation_makespan_s": round(self.paper.makespan_s, 2),
+            "robot_only_s": round(self.robot_only.makespan_s, 2),
+            "human_only_s": round(self.human_only.makespan_s, 2),
+            "ideal_parallel_s": round(self.ideal_s, 2),
+            "makespan_over_ideal": round(self.schedule.makespan_s / self.ideal_s, 3),
+            "makespan_over_human_only": round(
+                self.schedule.makespan_s / self.human_only.makespan_s, 3
+            ),
+            "dependencies": {str(b): list(d) for b, d in self.brg.result.dependencies.items()},
+            "knock_on_edges_cut": [list(e) for e in self.brg.cut_edges],
+        }
+
+
+def plan_clearing(
+    scene: Scene, config: PlanConfig | None = None, brg: Brg | None = None
+) -> Clearing:
+    """Clear the shelf: order, our schedule, and the paper's, robot-only and human-only ones."""
+    cfg = config or PlanConfig()
+    brg = brg or measure(scene, cfg.brg)
+    order = clearing_order(brg.graph, top_first(scene))
+    robot_s = robot_times(scene, cfg.timing)
+    human_s = {b.id: cfg.timing.human_extract_s for b in scene.boxes}
+    ours = schedule_clearing(brg.graph, scene, robot_s, human_s, cfg.schedule)
+    owner = paper_allocation(brg.graph, order)
+    paper = schedule_fixed(
+        brg.graph,
+        scene,
+        owner=owner,
+        order=order,
+        robot_s=robot_s,
+        human_s=human_s,
+        config=cfg.schedule,
+    )
+    return Clearing(
+        sequence=order,
+        schedule=ours,
+        paper=paper,
+        robot_only=schedule_single(order, robot_s, "robot"),
+        human_only=schedule_single(order, human_s, "human"),
+        ideal_s=ideal_parallel_bound_s(robot_s, human_s),
+        brg=brg,
+    )

@@ -1,0 +1,237 @@
+"""Who removes which box when: a robot/person schedule for clearing a shelf.
+
+Rules every schedule obeys:
+
+- Precedence (from the BRG): a box is started only after every box that depends
+  on it has been removed (finished).
+- Separation: the robot and the person never work in the same or an adjacent
+  column at the same time. Columns are stacks of boxes whose x extents overlap;
+  neighbouring stacks stand a few centimetres apart. The rule is applied to the
+  two boxes being worked on: their x extents must be at least ``min_gap_m`` apart
+  (default 0.15 m: wider than the gap between neighbouring stacks, narrower than
+  one box, so "not the same or the next column"). Unlike column numbers, a
+  distance stays meaningful when bridges and brick patterns chain every box of a
+  shelf into one overlapping group. ``min_gap_m = 0`` allows neighbours,
+  a negative value switches the rule off.
+
+The scheduler is HEFT-like (heterogeneous earliest finish time): boxes are taken
+in order of rank (a box's mean work plus the longest chain of work it holds
+up), and each goes to the agent that would finish it first, at the earliest
+time the precedence and separation rules allow. Seeded random perturbations of
+the ranks are tried as well and the shortest makespan is kept, so the result is
+deterministic for a seed. The paper's Algorithm 3 allocation is scheduled with
+the same rules for comparison (:func:`schedule_fixed`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import networkx as nx
+import numpy as np
+
+from sim.scene import Scene
+
+AGENTS = ("robot", "human")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ScheduleConfig:
+    """Scheduler settings."""
+
+    min_gap_m: float = 0.15
+    passes: int = 200
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.passes < 0:
+            raise ValueError("passes must be >= 0")
+
+
+@dataclass(frozen=True)
+class Task:
+    """One box removal in a schedule."""
+
+    box: int
+    agent: str
+    start_s: float
+    end_s: float
+
+    def to_json(self) -> dict[str, object]:
+        return {
+            "box": self.box,
+            "agent": self.agent,
+            "start_s": round(self.start_s, 3),
+            "end_s": round(self.end_s, 3),
+        }
+
+
+@dataclass(frozen=True)
+class Schedule:
+    tasks: tuple[Task, ...]
+
+    @property
+    def makespan_s(self) -> float:
+        return max((t.end_s for t in self.tasks), default=0.0)
+
+    def boxes_of(self, agent: str) -> list[int]:
+        return [t.box for t in sorted(self.tasks, key=lambda t: t.start_s) if t.agent == agent]
+
+
+class ScheduleError(ValueError):
+    """No schedule exists (a box neither agent can do, or a dependency cycle)."""
+
+
+def x_gap_m(a: tuple[float, float], b: tuple[float, float]) -> float:
+    """Horizontal gap between two x extents (negative when they overlap)."""
+    return max(a[0], b[0]) - min(a[1], b[1])
+
+
+def ideal_parallel_bound_s(robot_s: Mapping[int, float], human_s: Mapping[int, float]) -> float:
+    """T*: the work shared perfectly by both, ignoring precedence and separation."""
+    total = 0.0
+    for b, th in human_s.items():
+        tr = robot_s[b]
+        total += th if math.isinf(tr) else 1.0 / (1.0 / th + 1.0 / tr)
+    return total
+
+
+class _Timeline:
+    """Tasks placed so far, with the precedence and separation rules."""
+
+    def __init__(self, g: nx.DiGraph, scene: Scene, min_gap_m: float) -> None:
+        self.g = g
+        self.extent = {b.id: b.extent_x() for b in scene.boxes}
+        self.min_gap_m = min_gap_m
+        self.tasks: dict[str, list[Task]] = {a: [] for a in AGENTS}
+        self.end: dict[int, float] = {}
+
+    def earliest_start(self, box: int, agent: str, duration: float) -> float:
+        free = self.tasks[agent][-1].end_s if self.tasks[agent] else 0.0
+        t = max([free, *(self.end[s] for s in self.g.successors(box))])
+        other = self.tasks[AGENTS[1 - AGENTS.index(agent)]]
+        moved = True
+        while moved:  # slide past every conflicting task of the other agent
+            moved = False
+            for o in other:
+                overlaps = o.start_s < t + duration - 1e-9 and t < o.end_s - 1e-9
+                if overlaps and x_gap_m(self.extent[box], self.extent[o.box]) < self.min_gap_m:
+                    t, moved = o.end_s, True
+        return t
+
+    def place(self, task: Task) -> None:
+        self.tasks[task.agent].append(task)
+        self.end[task.box] = task.end_s
+
+    def schedule(self) -> Schedule:
+        tasks = [t for a in AGENTS for t in self.tasks[a]]
+        return Schedule(tuple(sorted(tasks, key=lambda k: (k.start_s, k.agent))))
+
+
+def _check(g: nx.DiGraph, robot_s: Mapping[int, float], human_s: Mapping[int, float]) -> None:
+    for b in g.nodes:
+        if math.isinf(robot_s[b]) and math.isinf(human_s[b]):
+            raise ScheduleError(f"neither the robot nor the person can remove box {b}")
+    if not nx.is_directed_acyclic_graph(g):
+        raise ScheduleError("the boxes' dependencies form a cycle; no order exists without a hold")
+
+
+def _ranks(g: nx.DiGraph, work: Mapping[int, float]) -> dict[int, float]:
+    """Work of a box plus the longest chain of work it holds up (its supporters, below it)."""
+    rank: dict[int, float] = {}
+    for b in nx.topological_sort(g):  # supporters come first
+        rank[b] = work[b] + max((rank[p] for p in g.predecessors(b)), default=0.0)
+    return rank
+
+
+def _by_rank(g: nx.DiGraph, rank: Mapping[int, float]) -> list[int]:
+    """Boxes by decreasing rank, which never puts a box before one resting on it."""
+    return sorted(g.nodes, key=lambda b: (-rank[b], b))
+
+
+def _heft(
+    g: nx.DiGraph,
+    scene: Scene,
+    order: Sequence[int],
+    dur: Mapping[str, Mapping[int, float]],
+    min_gap_m: float,
+) -> Schedule:
+    tl = _Timeline(g, scene, min_gap_m)
+    for b in order:
+        best: Task | None = None
+        for agent in AGENTS:
+            d = dur[agent][b]
+            if math.isinf(d):
+                continue
+            start = tl.earliest_start(b, agent, d)
+            cand = Task(b, agent, start, start + d)
+            if best is None or cand.end_s < best.end_s - 1e-9:
+                best = cand
+        assert best is not None
+        tl.place(best)
+    return tl.schedule()
+
+
+def schedule_clearing(
+    g: nx.DiGraph,
+    scene: Scene,
+    robot_s: Mapping[int, float],
+    human_s: Mapping[int, float],
+    config: ScheduleConfig | None = None,
+) -> Schedule:
+    """The shortest schedule found for clearing the shelf with both agents."""
+    cfg = config or ScheduleConfig()
+    _check(g, robot_s, human_s)
+    dur = {"robot": dict(robot_s), "human": dict(human_s)}
+    mean = {b: _mean(robot_s[b], human_s[b]) for b in g.nodes}
+    rank = _ranks(g, mean)
+    best = _heft(g, scene, _by_rank(g, rank), dur, cfg.min_gap_m)
+    rng = np.random.default_rng(cfg.seed)
+    for _ in range(cfg.passes):
+        noisy = {b: mean[b] * float(rng.uniform(0.3, 1.7)) for b in sorted(g.nodes)}
+        cand = _heft(g, scene, _by_rank(g, _ranks(g, noisy)), dur, cfg.min_gap_m)
+        if cand.makespan_s < best.makespan_s - 1e-9:
+            best = cand
+    return best
+
+
+def _mean(a: float, b: float) -> float:
+    finite = [v for v in (a, b) if math.isfinite(v)]
+    return sum(finite) / len(finite)
+
+
+def schedule_fixed(
+    g: nx.DiGraph,
+    scene: Scene,
+    *,
+    owner: Mapping[int, str],
+    order: Sequence[int],
+    robot_s: Mapping[int, float],
+    human_s: Mapping[int, float],
+    config: ScheduleConfig | None = None,
+) -> Schedule:
+    """A given allocation: each box goes to its owner, in ``order``, as early as the rules allow."""
+    cfg = config or ScheduleConfig()
+    _check(g, robot_s, human_s)
+    tl = _Timeline(g, scene, cfg.min_gap_m)
+    dur = {"robot": robot_s, "human": human_s}
+    for b in order:
+        agent = owner[b]
+        if math.isinf(dur[agent][b]):
+            raise ScheduleError(f"the {agent} cannot remove box {b}")
+        start = tl.earliest_start(b, agent, dur[agent][b])
+        tl.place(Task(b, agent, start, start + dur[agent][b]))
+    return tl.schedule()
+
+
+def schedule_single(order: Sequence[int], seconds: Mapping[int, float], agent: str) -> Schedule:
+    """One agent removes every box in ``order``."""
+    t, tasks = 0.0, []
+    for b in order:
+        if math.isinf(seconds[b]):
+            raise ScheduleError(f"the {agent} cannot remove box {b}")
+        tasks.append(Task(b, agent, t, t + seconds[b]))
+        t += seconds[b]
+    return Schedule(tuple(tasks))

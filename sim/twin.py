@@ -1,0 +1,422 @@
+"""The twin: a PyBullet world built from a scene (the robot's belief), settled and saved.
+
+The twin is built from what perception saw (or a scene file), never from the
+ground truth. Building it repairs small inconsistencies (:mod:`sim.repair`),
+settles it, and refuses scenes whose boxes fall by themselves. Its settled
+state is saved once, so each "what if" (remove a box, pull it out, hold a
+neighbour) starts from the same state and costs only the steps it needs.
+
+Errors::
+
+    ValueError
+    └── SceneError
+        └── UnstableSceneError      boxes that fall by themselves (no plan possible)
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+import pybullet
+
+from sim.repair import Repair, repair_scene
+from sim.scene import Scene, SceneError
+from sim.world import PhysicsConfig, ShelfWorld
+
+#: A box has started to move once it is this far from its rest pose.
+ONSET_M = 0.002
+#: Far away and out of every contact: where a removed box waits until the state is restored.
+_PARK_M = (100.0, 0.0, 0.0)
+
+
+class UnstableSceneError(SceneError):
+    """The scene's boxes do not stand by themselves; the message names them."""
+
+
+@dataclass(frozen=True, kw_only=True)
+class TwinConfig:
+    """How the twin is built and how its simulations decide."""
+
+    physics: PhysicsConfig = field(default_factory=PhysicsConfig)
+    snap_m: float = 0.03
+    push_m: float = 0.02
+    settle_max_s: float = 2.0
+    unstable_m: float = 0.03
+    moved_speed_tol_mps: float = 0.05
+    settle_band_m: float = 0.001
+    calm_s: float = 0.25
+    check_every_steps: int = 6
+
+    def __post_init__(self) -> None:
+        for name in (
+            "snap_m",
+            "push_m",
+            "settle_max_s",
+            "unstable_m",
+            "moved_speed_tol_mps",
+            "settle_band_m",
+            "calm_s",
+        ):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"TwinConfig.{name} must be > 0, got {getattr(self, name)!r}")
+        if self.check_every_steps < 1:
+            raise ValueError("TwinConfig.check_every_steps must be >= 1")
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What a simulated intervention did: final displacement of every other box (m)."""
+
+    displacement_m: dict[int, float]
+    sim_s: float
+    steps: int
+    #: When each box first moved more than ONSET_M, seconds after the intervention.
+    onset_s: dict[int, float] = field(default_factory=dict)
+
+    def moved(self, threshold_m: float) -> list[int]:
+        return sorted(i for i, d in self.displacement_m.items() if d > threshold_m)
+
+    def total_m(self) -> float:
+        return float(sum(self.displacement_m.values()))
+
+
+class Twin:
+    """A settled PyBullet copy of a scene, with its state saved for repeated what-ifs."""
+
+    def __init__(self, scene: Scene, config: TwinConfig | None = None) -> None:
+        self.config = config or TwinConfig()
+        self.scene, self.repairs = repair_scene(
+            scene, snap_m=self.config.snap_m, push_m=self.config.push_m
+        )
+        self.world = ShelfWorld.from_scene(self.scene, self.config.physics)
+        self.settle_s = self.world.settle(max_s=self.config.settle_max_s)
+        self._check_settled()
+        self._save()
+
+    @classmethod
+    def from_world(cls, world: ShelfWorld, config: TwinConfig | None = None) -> Twin:
+        """A twin of a world built by hand (e.g. with a leaning box, which a scene cannot hold).
+
+        The world is settled as it is; no repair, no stability check.
+        """
+        twin = cls.__new__(cls)
+        twin.config = config or TwinConfig()
+        twin.world, twin.repairs = world, []
+        twin.scene = Scene(
+            shelf=world.shelf, boxes=tuple(world.box_spec(i) for i in world.box_ids())
+        )
+        twin.settle_s = world.settle(max_s=twin.config.settle_max_s)
+        twin._save()
+        return twin
+
+    def _save(self) -> None:
+        self.rest = {i: np.asarray(self.world.pose(i).position_m) for i in self.world.box_ids()}
+        self._state = self.world.client.saveState()
+        self.contacts = self.box_contacts()
+
+    def close(self) -> None:
+        self.world.close()
+
+    def __enter__(self) -> Twin:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _check_settled(self) -> None:
+        fell = []
+        for box in self.scene.boxes:
+            moved = math.dist(self.world.pose(box.id).position_m, box.position)
+            if moved > self.config.unstable_m:
+                fell.append(f"box {box.id} moved {moved * 100:.0f} cm")
+            elif moved > 0.002:
+                self.repairs.append(
+                    Repair(
+                        box.id,
+                        "settle",
+                        (0.0, 0.0, 0.0),
+                        f"settled {moved * 1000:.1f} mm in physics",
+                    )
+                )
+        if fell:
+            raise UnstableSceneError(
+                "the scene is not stable, boxes fall by themselves: " + "; ".join(fell)
+            )
+
+    # --- what-ifs --------------------------------------------------------------------
+    def restore(self) -> None:
+        """Back to the settled state, every box asleep (it was at rest)."""
+        c = self.world.client
+        c.restoreState(stateId=self._state)
+        for box_id in self.world.box_ids():
+            body = self.world.body_of(box_id)
+            # A sleeping body's collider is not moved by restoreState: reset it explicitly,
+            # or the next what-if collides with where the box was in the last one.
+            pos, quat = c.getBasePositionAndOrientation(body)
+            c.resetBasePositionAndOrientation(body, pos, quat)
+            c.changeDynamics(body, -1, activationState=pybullet.ACTIVATION_STATE_SLEEP)
+
+    def box_contacts(self) -> dict[int, set[int]]:
+        """Box id -> ids of the boxes it touches in the settled state."""
+        self.restore()
+        self.world.client.performCollisionDetection()
+        body_to_box = self.world.box_of_body()
+        out: dict[int, set[int]] = {i: set() for i in self.world.box_ids()}
+        for box_id in self.world.box_ids():
+            for c in self.world.client.getContactPoints(bodyA=self.world.body_of(box_id)):
+                other = body_to_box.get(c[2])
+                if other is not None and c[8] < 0.002:
+                    out[box_id].add(other)
+        return out
+
+    def carries_something(self, box_id: int, contacts: dict[int, set[int]]) -> bool:
+        """Whether any touching box is not entirely below this one (it may rest or lean on it)."""
+        bottom = self.rest[box_id][2] - self.world.box_spec(box_id).size[2] / 2
+        for other in contacts[box_id]:
+            other_top = self.rest[other][2] + self.world.box_spec(other).size[2] / 2
+            if other_top > bottom + 0.003:
+                return True
+        return False
+
+    def remove(
+        self,
+        box_id: int,
+        *,
+        max_s: float,
+        threshold_m: float = 0.01,
+        full_length: bool = False,
+        hold: int | None = None,
+    ) -> Outcome:
+        """What if the box vanished (the paper's removal)? Optionally a hand holds ``hold``."""
+        self.restore()
+        return self._intervene(
+            box_id,
+            extract=False,
+            max_s=max_s,
+            threshold_m=threshold_m,
+            full_length=full_length,
+            hold=hold,
+        )
+
+    def extract(
+        self,
+        box_id: int,
+        *,
+        max_s: float,
+        threshold_m: float = 0.01,
+        hold: int | None = None,
+        speed_mps: float = 0.25,
+        grip_force_n: float = 300.0,
+    ) -> Outcome:
+        """What if the box were pulled straight out toward the front, as the robot does?"""
+        self.restore()
+        return self._intervene(
+            box_id,
+            extract=True,
+            max_s=max_s,
+            threshold_m=threshold_m,
+            hold=hold,
+            speed_mps=speed_mps,
+            grip_force_n=grip_force_n,
+        )
+
+    def remove_for_good(self, box_id: int, *, duration_s: float) -> Outcome:
+        """The paper's removal: delete the body and simulate a fixed ``duration_s``.
+
+        The twin cannot be restored afterwards (one twin per removal, as in the paper).
+        """
+        self.restore()
+        self.world.remove_box(box_id)
+        return self._run({box_id}, duration_s, True, 0.0)
+
+    def execute(
+        self, box_id: int, *, extract: bool, max_s: float, threshold_m: float = 0.01
+    ) -> Outcome:
+        """Take the box away for real, from the current state (to execute a sequence).
+
+        Displacements are measured from where the boxes were just before.
+        """
+        self.rest = {i: np.asarray(self.world.pose(i).position_m) for i in self.world.box_ids()}
+        return self._intervene(
+            box_id, extract=extract, max_s=max_s, threshold_m=threshold_m, delete=True
+        )
+
+    def _intervene(
+        self,
+        box_id: int,
+        *,
+        extract: bool,
+        max_s: float,
+        threshold_m: float,
+        full_length: bool = False,
+        hold: int | None = None,
+        speed_mps: float = 0.25,
+        grip_force_n: float = 300.0,
+        hold_force_n: float = 150.0,
+        delete: bool = False,
+    ) -> Outcome:
+        c = self.world.client
+        held = self._pin(hold, hold_force_n) if hold is not None else None
+        pull_s, pull_steps = 0.0, 0
+        try:
+            if extract:
+                pull_s, pull_steps = self._pull(box_id, speed_mps, grip_force_n)
+            if delete:
+                self.world.remove_box(box_id)
+                self.rest.pop(box_id, None)
+            else:
+                self._park(box_id)
+            out = self._run(
+                {box_id} | ({hold} if hold is not None else set()), max_s, full_length, threshold_m
+            )
+        finally:
+            if held is not None:
+                c.removeConstraint(held)
+        return Outcome(out.displacement_m, out.sim_s + pull_s, out.steps + pull_steps, out.onset_s)
+
+    def _pin(self, box_id: int, force_n: float) -> int:
+        """A hand holding the box where it is, with a limited force."""
+        c = self.world.client
+        pose = self.world.pose(box_id)
+        cid = int(
+            c.createConstraint(
+                self.world.body_of(box_id),
+                -1,
+                -1,
+                -1,
+                pybullet.JOINT_FIXED,
+                (0, 0, 0),
+                (0, 0, 0),
+                pose.position_m,
+                childFrameOrientation=pose.quat_xyzw,
+            )
+        )
+        c.changeConstraint(cid, maxForce=force_n)
+        return cid
+
+    def _pull(self, box_id: int, speed_mps: float, grip_force_n: float) -> tuple[float, int]:
+        """Pull the box out toward the front by its depth plus 5 cm; returns (seconds, steps)."""
+        c = self.world.client
+        pose = self.world.pose(box_id)
+        start = np.asarray(pose.position_m)
+        cid = self._pin(box_id, grip_force_n)
+        self.world.wake([box_id])
+        dt = self.world.physics.time_step_s
+        pull_m = self.world.box_spec(box_id).size[1] + 0.05
+        steps = math.ceil(pull_m / speed_mps / dt)
+        for k in range(1, steps + 1):
+            target = start - np.array([0.0, min(pull_m, speed_mps * k * dt), 0.0])
+            c.changeConstraint(
+                cid,
+                jointChildPivot=target.tolist(),
+                jointChildFrameOrientation=pose.quat_xyzw,
+                maxForce=grip_force_n,
+            )
+            self.world.step()
+        c.removeConstraint(cid)
+        return steps * dt, steps
+
+    def _park(self, box_id: int) -> None:
+        body = self.world.body_of(box_id)
+        park = (_PARK_M[0] + 3.0 * box_id, _PARK_M[1], _PARK_M[2])
+        self.world.client.resetBasePositionAndOrientation(body, park, (0, 0, 0, 1))
+        self.world.client.resetBaseVelocity(body, (0, 0, 0), (0, 0, 0))
+        # Its neighbours wake; their stacks wake through contact, the rest sleeps on.
+        self.world.wake(sorted(self.contacts[box_id]))
+
+    def _run(
+        self, excluded: set[int], max_s: float, full_length: bool, threshold_m: float
+    ) -> Outcome:
+        """Step until the outcome is decided (or ``max_s``; always ``max_s`` when full length).
+
+        Decided, checked every few steps: for ``calm_s`` no box newly moved past
+        ``threshold_m``; every box that has not moved stayed put over that window (its
+        displacement varied by less than ``settle_band_m`` and is below half the
+        threshold: a wobble is allowed, a creep or a tip is not); and every box that
+        has moved is slow (``moved_speed_tol_mps``), fell off the shelf, or is clear of
+        every unmoved box by more than it can travel before the next check.
+        """
+        cfg, world = self.config, self.world
+        dt = world.physics.time_step_s
+        others = [i for i in world.box_ids() if i not in excluded]
+        max_steps = max(1, round(max_s / dt))
+        window = max(1, round(cfg.calm_s / (cfg.check_every_steps * dt)))
+        history: dict[int, deque[float]] = {i: deque(maxlen=window) for i in others}
+        steps, last_new_s = 0, 0.0
+        moved: set[int] = set()
+        onset: dict[int, float] = {}
+        while steps < max_steps:
+            n = min(cfg.check_every_steps, max_steps - steps)
+            world.step(n)
+            steps += n
+            self._onsets(others, onset, steps * dt)
+            if full_length:
+                continue
+            decided, now_moved = self._decided(others, threshold_m, n * dt, history)
+            if not now_moved <= moved:
+                moved |= now_moved
+                last_new_s = steps * dt
+            if decided and steps * dt - last_new_s >= cfg.calm_s:
+                break
+        disp = {i: self._displacement(i) for i in others}
+        return Outcome(disp, steps * dt, steps, onset)
+
+    def _displacement(self, box_id: int) -> float:
+        pos, _ = self.world.client.getBasePositionAndOrientation(self.world.body_of(box_id))
+        return float(np.linalg.norm(np.asarray(pos) - self.rest[box_id]))
+
+    def _onsets(self, others: list[int], onset: dict[int, float], t_s: float) -> None:
+        for i in others:
+            if i not in onset and self._displacement(i) > ONSET_M:
+                onset[i] = t_s
+
+    def _decided(
+        self,
+        others: list[int],
+        threshold_m: float,
+        check_dt_s: float,
+        history: dict[int, deque[float]],
+    ) -> tuple[bool, set[int]]:
+        c = self.world.client
+        moved: set[int] = set()
+        moving: dict[int, float] = {}
+        unmoved: list[int] = []
+        decided = True
+        for i in others:
+            body = self.world.body_of(i)
+            disp = self._displacement(i)
+            h = history[i]
+            h.append(disp)
+            if disp > threshold_m:
+                moved.add(i)
+                lin, ang = c.getBaseVelocity(body)
+                speed = max(math.hypot(*lin), 0.1 * math.hypot(*ang))
+                fell_off = (
+                    c.getBasePositionAndOrientation(body)[0][2] < 0.0
+                )  # below the lowest board
+                if speed > self.config.moved_speed_tol_mps and not fell_off:
+                    moving[i] = speed
+                continue
+            unmoved.append(i)
+            full = len(h) == h.maxlen
+            if not full or max(h) - min(h) > self.config.settle_band_m or disp > threshold_m / 2:
+                decided = False
+        if not decided or not moving:
+            return decided, moved
+        boxes = {i: c.getAABB(self.world.body_of(i)) for i in [*moving, *unmoved]}
+        for i, speed in moving.items():
+            reach = 0.02 + speed * 2 * check_dt_s
+            for j in unmoved:
+                if _aabb_gap(boxes[i], boxes[j]) < reach:
+                    return False, moved
+        return True, moved
+
+
+def _aabb_gap(
+    a: tuple[tuple[float, ...], tuple[float, ...]], b: tuple[tuple[float, ...], tuple[float, ...]]
+) -> float:
+    """Largest separation of two axis-aligned boxes along any axis (< 0: they overlap)."""
+    return max(max(b[0][k] - a[1][k], a[0][k] - b[1][k]) for k in range(3))

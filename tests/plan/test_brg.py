@@ -1,0 +1,151 @@
+"""The BRG by simulation on hand-built shelves whose answers are known."""
+
+from __future__ import annotations
+
+import math
+
+import pybullet
+import pytest
+
+from sim.brg import BrgConfig, brg_of_twin, compute_brg
+from sim.generator import generate_scene
+from sim.scene import Box, Scene
+from sim.twin import Twin, UnstableSceneError
+from sim.world import ShelfWorld
+
+
+def cube(i: int, x: float, z_bottom: float, s: float = 0.2) -> Box:
+    return Box(id=i, size=(s, s, s), position=(x, s / 2, z_bottom + s / 2))
+
+
+def deps(scene: Scene, mode: str = "fast") -> dict[int, tuple[int, ...]]:
+    return compute_brg(scene, BrgConfig(mode=mode)).dependencies
+
+
+SINGLE_COLUMN = Scene(boxes=(cube(1, 0.3, 0.0), cube(2, 0.3, 0.2), cube(3, 0.3, 0.4)))
+BRIDGE = Scene(
+    boxes=(
+        cube(1, 0.25, 0.0),
+        cube(2, 0.65, 0.0),
+        Box(id=3, size=(0.50, 0.17, 0.17), position=(0.45, 0.085, 0.285)),
+    )
+)
+PYRAMID = Scene(
+    boxes=(
+        cube(1, 0.2, 0.0),
+        cube(2, 0.5, 0.0),
+        cube(3, 0.8, 0.0),
+        cube(4, 0.35, 0.2),
+        cube(5, 0.65, 0.2),
+        cube(6, 0.5, 0.4),
+    )
+)
+# Box 3 spans both lower boxes, but its centre of mass lies over box 1 (x 0.25-0.45).
+OVERHANG = Scene(
+    boxes=(
+        cube(1, 0.35, 0.0),
+        cube(2, 0.62, 0.0),
+        Box(id=3, size=(0.40, 0.20, 0.15), position=(0.40, 0.10, 0.275)),
+    )
+)
+SIDE_BY_SIDE = Scene(boxes=(cube(1, 0.2, 0.0), cube(2, 0.5, 0.0), cube(3, 0.8, 0.0)))
+
+
+def test_single_column_each_box_depends_on_all_below() -> None:
+    assert deps(SINGLE_COLUMN) == {1: (), 2: (1,), 3: (1, 2)}
+
+
+def test_a_bridge_depends_on_both_stacks() -> None:
+    assert deps(BRIDGE) == {1: (), 2: (), 3: (1, 2)}
+
+
+def test_a_box_across_a_gap_depends_on_both_boxes_below() -> None:
+    two_up = Scene(boxes=(cube(1, 0.2, 0.0), cube(2, 0.5, 0.0), cube(3, 0.8, 0.0), cube(4, 0.35, 0.2)))
+    assert deps(two_up) == {1: (), 2: (), 3: (), 4: (1, 2)}
+
+
+def test_a_pyramid_top_depends_on_the_row_below_and_the_row_couples_the_pyramid() -> None:
+    d = deps(PYRAMID)
+    assert {4, 5} <= set(d[6])  # take either middle box and the top falls
+    assert d[1] == d[2] == d[3] == ()
+    # With the top box bridging them, the middle row props itself: box 4 keeps its
+    # balance on box 2 when box 1 goes (the physics, not a rule, decides this).
+    assert 2 in d[4]
+    assert 2 in d[5]
+
+
+def test_an_overhang_depends_only_on_the_support_under_its_centre_of_mass() -> None:
+    assert deps(OVERHANG) == {1: (), 2: (), 3: (1,)}
+
+
+def test_side_by_side_boxes_are_independent() -> None:
+    assert deps(SIDE_BY_SIDE) == {1: (), 2: (), 3: ()}
+
+
+def test_a_leaning_box_depends_on_what_it_leans_on() -> None:
+    world = ShelfWorld(Scene().shelf)
+    world.add_box(cube(1, 0.5, 0.0))
+    tall = Box(id=2, size=(0.06, 0.2, 0.40), position=(0.35, 0.1, 0.2))
+    world.add_box(tall)
+    # Tilt it 10 degrees toward box 1 so its top edge rests on box 1's left face (x = 0.4).
+    theta = math.radians(10)
+    hx, hz = 0.03, 0.20
+    cx = 0.4 - (hx * math.cos(theta) + hz * math.sin(theta)) - 0.001
+    cz = hz * math.cos(theta) + hx * math.sin(theta) + 0.001
+    quat = pybullet.getQuaternionFromEuler((0, theta, 0))
+    world.client.resetBasePositionAndOrientation(world.body_of(2), (cx, 0.1, cz), quat)
+    with Twin.from_world(world) as twin:
+        assert twin.world.pose(2).tilt_deg > 5  # it still leans after settling
+        d = brg_of_twin(twin, BrgConfig()).dependencies
+    assert d == {1: (), 2: (1,)}
+
+
+@pytest.mark.parametrize(
+    "scene",
+    [SINGLE_COLUMN, BRIDGE, PYRAMID, OVERHANG],
+    ids=["column", "bridge", "pyramid", "overhang"],
+)
+def test_naive_and_fast_modes_agree(scene: Scene) -> None:
+    assert deps(scene, "naive") == deps(scene, "fast")
+
+
+def test_naive_and_fast_agree_on_a_generated_stack() -> None:
+    scene = generate_scene(4, 12)
+    fast = compute_brg(scene, BrgConfig(mode="fast"))
+    naive = compute_brg(scene, BrgConfig(mode="naive"))
+    assert fast.edges() == naive.edges()
+    assert fast.simulations < naive.simulations  # boxes that carry nothing were skipped
+
+
+def test_extraction_mode_finds_the_support_edges_too() -> None:
+    assert deps(SINGLE_COLUMN, "extract") == {1: (), 2: (1,), 3: (1, 2)}
+
+
+def test_robust_mode_gives_edge_probabilities() -> None:
+    result = compute_brg(BRIDGE, BrgConfig(mode="robust", robust_samples=3))
+    assert result.probabilities[(1, 3)] == 1.0
+    assert result.probabilities[(2, 3)] == 1.0
+    assert result.dependencies[3] == (1, 2)
+
+
+def test_a_scene_that_falls_by_itself_is_refused() -> None:
+    tipping = Scene(
+        boxes=(cube(1, 0.3, 0.0), Box(id=2, size=(0.2, 0.2, 0.2), position=(0.46, 0.1, 0.3)))
+    )
+    with pytest.raises(UnstableSceneError, match="box 2 moved"):
+        compute_brg(tipping)
+
+
+def test_twin_repairs_small_floating_and_overlap_and_says_so() -> None:
+    sloppy = Scene(
+        boxes=(
+            cube(1, 0.3, 0.0),
+            Box(id=2, size=(0.2, 0.2, 0.2), position=(0.3, 0.1, 0.312)),  # floats 12 mm
+            Box(id=3, size=(0.2, 0.2, 0.2), position=(0.495, 0.1, 0.1)),  # 5 mm into box 1
+        )
+    )
+    with Twin(sloppy) as twin:
+        kinds = {(r.box_id, r.kind) for r in twin.repairs}
+        assert (2, "snap") in kinds
+        assert (3, "separate") in kinds or (1, "separate") in kinds
+        assert twin.world.pose(2).position_m[2] == pytest.approx(0.3, abs=0.003)

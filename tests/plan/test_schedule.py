@@ -1,0 +1,168 @@
+"""Schedules obey precedence and separation, and sharing beats working alone."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from hal.clock import SimClock
+from hal.sim.arm import SimArm, SimArmConfig
+from hal.sim.kinematics import TOOL_INTO_SHELF
+from hal.sim.runtime import SimRuntime
+from hal.types import Pose
+from plan.graph import build_graph
+from plan.schedule import (
+    Schedule,
+    ScheduleConfig,
+    ScheduleError,
+    ideal_parallel_bound_s,
+    schedule_clearing,
+    schedule_fixed,
+    x_gap_m,
+)
+from plan.timing import APPROACH_M, PULL_MARGIN_M, TimingConfig, robot_extract_s
+from sim.scene import Box, Scene
+
+
+def columns_scene(
+    n_cols: int, height: int, gap_m: float = 0.01
+) -> tuple[Scene, dict[int, tuple[int, ...]]]:
+    """``n_cols`` stacks of ``height`` 0.15 m cubes; returns the scene and its true BRG."""
+    boxes, deps, i = [], {}, 0
+    for c in range(n_cols):
+        x = 0.08 + c * (0.15 + gap_m)
+        below: list[int] = []
+        for level in range(height):
+            i += 1
+            boxes.append(
+                Box(id=i, size=(0.15, 0.15, 0.15), position=(x, 0.075, 0.075 + 0.15 * level))
+            )
+            deps[i] = tuple(below)
+            below.append(i)
+    return Scene(boxes=tuple(boxes)), deps
+
+
+def check_rules(
+    s: Schedule, deps: dict[int, tuple[int, ...]], scene: Scene, min_gap_m: float
+) -> None:
+    end = {t.box: t.end_s for t in s.tasks}
+    start = {t.box: t.start_s for t in s.tasks}
+    for b, supporters in deps.items():
+        for d in supporters:
+            assert end[b] <= start[d] + 1e-9, f"box {d} removed while box {b} still rested on it"
+    robot = [t for t in s.tasks if t.agent == "robot"]
+    human = [t for t in s.tasks if t.agent == "human"]
+    for r in robot:
+        for h in human:
+            if r.start_s < h.end_s - 1e-9 and h.start_s < r.end_s - 1e-9:
+                gap = x_gap_m(scene.box(r.box).extent_x(), scene.box(h.box).extent_x())
+                assert gap >= min_gap_m, f"robot on {r.box} and person on {h.box} side by side"
+
+
+def test_schedules_respect_precedence_and_separation() -> None:
+    scene, deps = columns_scene(5, 3)
+    g = build_graph(deps)
+    robot = dict.fromkeys(deps, 9.0)
+    human = dict.fromkeys(deps, 4.0)
+    cfg = ScheduleConfig(min_gap_m=0.15)
+    s = schedule_clearing(g, scene, robot, human, cfg)
+    check_rules(s, deps, scene, 0.15)
+    assert {t.box for t in s.tasks} == set(deps)
+    assert s.boxes_of("robot")  # the robot does share the work
+
+
+def test_sharing_beats_the_person_alone_and_nears_the_ideal_bound() -> None:
+    scene, deps = columns_scene(5, 3)
+    g = build_graph(deps)
+    robot, human = dict.fromkeys(deps, 9.0), dict.fromkeys(deps, 4.0)
+    s = schedule_clearing(g, scene, robot, human)
+    alone = sum(human.values())
+    ideal = ideal_parallel_bound_s(robot, human)
+    assert ideal == pytest.approx(alone * 0.692, rel=0.01)  # T* = 0.69 x person alone
+    assert s.makespan_s < alone
+    assert s.makespan_s <= 1.15 * ideal
+
+
+def test_one_column_leaves_no_room_to_share() -> None:
+    scene, deps = columns_scene(1, 4)
+    g = build_graph(deps)
+    s = schedule_clearing(g, scene, dict.fromkeys(deps, 9.0), dict.fromkeys(deps, 4.0))
+    assert s.makespan_s == pytest.approx(16.0)  # the person alone, top to bottom
+    assert s.boxes_of("robot") == []
+
+
+def test_adjacent_columns_are_never_worked_together() -> None:
+    scene, deps = columns_scene(2, 3)  # two stacks 1 cm apart
+    g = build_graph(deps)
+    s = schedule_clearing(g, scene, dict.fromkeys(deps, 5.0), dict.fromkeys(deps, 5.0))
+    check_rules(s, deps, scene, 0.15)
+    assert s.makespan_s == pytest.approx(30.0)  # strictly one at a time
+    relaxed = schedule_clearing(
+        g, scene, dict.fromkeys(deps, 5.0), dict.fromkeys(deps, 5.0), ScheduleConfig(min_gap_m=-1)
+    )
+    assert relaxed.makespan_s == pytest.approx(15.0)
+
+
+def test_fixed_allocation_follows_its_owner() -> None:
+    scene, deps = columns_scene(3, 2)
+    g = build_graph(deps)
+    owner = {b: ("robot" if b <= 2 else "human") for b in deps}
+    order = [2, 4, 6, 1, 3, 5]
+    s = schedule_fixed(
+        g,
+        scene,
+        owner=owner,
+        order=order,
+        robot_s=dict.fromkeys(deps, 9.0),
+        human_s=dict.fromkeys(deps, 4.0),
+    )
+    assert s.boxes_of("robot") == [2, 1]
+    check_rules(s, deps, scene, 0.15)
+
+
+def test_a_box_nobody_can_reach_is_an_error() -> None:
+    scene, deps = columns_scene(1, 1)
+    with pytest.raises(ScheduleError, match="neither"):
+        schedule_clearing(build_graph(deps), scene, {1: math.inf}, {1: math.inf})
+
+
+def test_robot_times_are_what_the_simulated_arm_takes() -> None:
+    box = Box(id=1, size=(0.2, 0.2, 0.2), position=(0.3, 0.1, 0.5))
+    cfg = TimingConfig()
+    planned = robot_extract_s(box, cfg)
+    assert planned is not None
+    scene = Scene(boxes=(box,))
+    clock = SimClock()
+    runtime = SimRuntime(scene, clock)
+    try:
+        with SimArm(cfg.arm, runtime) as arm:
+            arm.move_linear(Pose(cfg.drop_zone_m, TOOL_INTO_SHELF))
+            _wait(arm, clock)
+            t0 = clock.now()
+            face_y = 0.0
+            for p in [
+                (0.3, face_y - APPROACH_M, 0.5),
+                (0.3, face_y, 0.5),
+                (0.3, face_y - 0.2 - PULL_MARGIN_M, 0.5),
+                cfg.drop_zone_m,
+            ]:
+                arm.move_linear(Pose(p, TOOL_INTO_SHELF))
+                _wait(arm, clock)
+            measured = clock.now() - t0 + cfg.grip_s + cfg.release_s
+    finally:
+        runtime.close()
+    assert measured == pytest.approx(planned, abs=0.1)
+    assert 5.0 < planned < 15.0
+
+
+def _wait(arm: SimArm, clock: SimClock) -> None:
+    for _ in range(5000):
+        if not arm.state().moving:
+            return
+        clock.advance(0.01)
+    raise AssertionError("arm never stopped")
+
+
+def test_default_arm_config_is_the_one_the_planner_uses() -> None:
+    assert TimingConfig().arm == SimArmConfig()
