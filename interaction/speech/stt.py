@@ -285,7 +285,7 @@ class PocketsphinxStt(_Gate):
         if gated is not None:
             return gated
         t0 = time.perf_counter()
-        pcm = (np.clip(_padded(resample(samples, rate)), -1, 1) * 32767).astype("<i2")
+        pcm = (np.clip(resample(samples, rate), -1, 1) * 32767).astype("<i2")
         d = self._decoder
         d.start_utt()
         # full_utt=False: with True, pocketsphinx 5 finds no final state on whole buffers.
@@ -305,16 +305,6 @@ class PocketsphinxStt(_Gate):
                 text=None, understood=False, reason="not a command", audio_s=dur, decode_s=dt
             )
         return Transcript(text=text, understood=True, reason="ok", audio_s=dur, decode_s=dt)
-
-
-#: Silence added before and after the audio: without it pocketsphinx drops a last word
-#: that ends at the end of the buffer ("third from the left" -> "third").
-PAD_S = 0.3
-
-
-def _padded(x: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
-    pad = np.zeros(int(PAD_S * TARGET_RATE_HZ))
-    return np.concatenate([pad, x, pad])
 
 
 class VoskStt(_Gate):

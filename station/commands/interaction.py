@@ -214,7 +214,7 @@ def run_eval_speech(args: argparse.Namespace) -> dict[str, Any]:
 
 class _Bar:
     def __init__(self, total: int, desc: str) -> None:
-        from tqdm import tqdm  # type: ignore[import-untyped]
+        from tqdm import tqdm  # type: ignore[import-untyped, unused-ignore]
 
         self._bar = tqdm(total=total, desc=desc, file=sys.stderr, leave=False)
 
