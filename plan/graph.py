@@ -131,9 +131,10 @@ def paper_allocation(g: nx.DiGraph, boxes: Iterable[int]) -> dict[int, str]:
     return {b: "robot" if g.in_degree(b) == 0 else "human" for b in boxes}
 
 
-#: A box that starts to move this soon after its supporter vanished lost its support;
+#: A box that starts to move this soon after its supporter vanished lost its support
+#: (a box that falls starts at once; one hit by a box falling 10 cm takes 0.14 s);
 #: later, it was knocked by something else that fell.
-DIRECT_ONSET_S = 0.15
+DIRECT_ONSET_S = 0.10
 
 
 def break_knock_on_cycles(

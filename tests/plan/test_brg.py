@@ -60,7 +60,9 @@ def test_a_bridge_depends_on_both_stacks() -> None:
 
 
 def test_a_box_across_a_gap_depends_on_both_boxes_below() -> None:
-    two_up = Scene(boxes=(cube(1, 0.2, 0.0), cube(2, 0.5, 0.0), cube(3, 0.8, 0.0), cube(4, 0.35, 0.2)))
+    two_up = Scene(
+        boxes=(cube(1, 0.2, 0.0), cube(2, 0.5, 0.0), cube(3, 0.8, 0.0), cube(4, 0.35, 0.2))
+    )
     assert deps(two_up) == {1: (), 2: (), 3: (), 4: (1, 2)}
 
 
