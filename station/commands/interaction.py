@@ -14,6 +14,7 @@ from pathlib import Path
 from typing import Any
 
 from interaction.errors import InteractionError
+from station.commands import group
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -41,9 +42,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     ls.add_argument("--json", action="store_true", help="print one JSON object")
     ls.set_defaults(func=run_listen)
 
-    e = sub.add_parser("eval", help="measure a component (grounding, speech, ...)")
-    targets = e.add_subparsers(dest="eval_target", required=True)
-    e.eval_targets = targets  # type: ignore[attr-defined]  # other groups add targets here
+    targets = group(sub, "eval", "measure a component (grounding, speech, perception ...)")
 
     eg = targets.add_parser("grounding", help="accuracy of grounding over a case file")
     eg.add_argument(
