@@ -18,8 +18,9 @@ The scheduler is HEFT-like (heterogeneous earliest finish time): boxes are taken
 in order of rank (a box's mean work plus the longest chain of work it holds
 up), and each goes to the agent that would finish it first, at the earliest
 time the precedence and separation rules allow. Seeded random perturbations of
-the ranks are tried as well and the shortest makespan is kept, so the result is
-deterministic for a seed. The paper's Algorithm 3 allocation is scheduled with
+the ranks are tried as well, the shortest makespan is kept, and a local search
+then hands single boxes to the other agent while that shortens it. The result
+is deterministic for a seed. The paper's Algorithm 3 allocation is scheduled with
 the same rules for comparison (:func:`schedule_fixed`).
 """
 
@@ -157,11 +158,14 @@ def _heft(
     order: Sequence[int],
     dur: Mapping[str, Mapping[int, float]],
     min_gap_m: float,
+    *,
+    owner: Mapping[int, str] | None = None,
 ) -> Schedule:
+    """Place boxes in ``order``, each with the agent finishing it first (or its ``owner``)."""
     tl = _Timeline(g, scene, min_gap_m)
     for b in order:
         best: Task | None = None
-        for agent in AGENTS:
+        for agent in AGENTS if owner is None else (owner[b],):
             d = dur[agent][b]
             if math.isinf(d):
                 continue
@@ -194,6 +198,38 @@ def schedule_clearing(
         cand = _heft(g, scene, _by_rank(g, _ranks(g, noisy)), dur, cfg.min_gap_m)
         if cand.makespan_s < best.makespan_s - 1e-9:
             best = cand
+    return _improve(g, scene, best, dur, min_gap_m=cfg.min_gap_m)
+
+
+def _improve(
+    g: nx.DiGraph,
+    scene: Scene,
+    best: Schedule,
+    dur: Mapping[str, Mapping[int, float]],
+    *,
+    min_gap_m: float,
+    rounds: int = 4,
+) -> Schedule:
+    """Local search: hand single boxes to the other agent while the makespan shrinks.
+
+    Boxes keep the order of the schedule being improved (its start times respect
+    precedence); each trial is placed as early as the rules allow.
+    """
+    owner = {t.box: t.agent for t in best.tasks}
+    for _ in range(rounds):
+        improved = False
+        order = [t.box for t in sorted(best.tasks, key=lambda t: (t.start_s, t.box))]
+        for b in sorted(owner):
+            other = AGENTS[1 - AGENTS.index(owner[b])]
+            if math.isinf(dur[other][b]):
+                continue
+            trial = {**owner, b: other}
+            cand = _heft(g, scene, order, dur, min_gap_m, owner=trial)
+            if cand.makespan_s < best.makespan_s - 1e-9:
+                best, owner, improved = cand, trial, True
+                order = [t.box for t in sorted(best.tasks, key=lambda t: (t.start_s, t.box))]
+        if not improved:
+            break
     return best
 
 
