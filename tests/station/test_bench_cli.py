@@ -1,0 +1,40 @@
+"""The benchmark commands run end to end on tiny inputs (their numbers come from real runs)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+
+def _run(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "station.cli", *args], capture_output=True, text=True, check=False
+    )
+
+
+def test_bench_plan_compares_naive_and_fast_and_the_makespans() -> None:
+    r = _run("bench", "plan", "--sizes", "5", "--seeds", "1", "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    row = out["stacks"][0]
+    assert row["boxes"] == 5
+    assert row["identical_edges"] is True
+    assert row["naive_s"] > row["fast_s"]
+    assert row["makespan_s"] <= row["human_only_s"] <= row["robot_only_s"]
+    assert out["summary"]["all_edges_identical"] is True
+
+
+def test_bench_collapses_executes_plans_in_the_ground_truth() -> None:
+    r = _run("bench", "collapses", "--stacks", "2", "--workers", "1", "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    assert out["stacks"] == 2
+    assert out["removals"] == 15  # seeds 1000 and 1001: 5 and 10 boxes
+    assert out["collapses"] == 0
+
+
+def test_bench_rejects_a_bad_count() -> None:
+    r = _run("bench", "collapses", "--stacks", "0")
+    assert r.returncode == 2
+    assert "--stacks must be >= 1" in r.stderr
