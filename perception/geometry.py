@@ -1,0 +1,73 @@
+"""Pixel <-> shelf-frame geometry of one RGB-D frame.
+
+Owns back-projection (z-depth and intrinsics to optical-frame points, then
+``T_shelf_cam`` to the shelf frame), the frame checks every perception entry
+point runs, and ray casting through pixels.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+from hal.types import Frame
+from perception.errors import FrameError
+
+FloatArray = npt.NDArray[np.float64]
+
+
+def check_frame(frame: Frame) -> None:
+    """Raise FrameError unless colour and depth are aligned images with some finite depth."""
+    k = frame.intrinsics
+    if frame.color.ndim != 3 or frame.color.shape[2] != 3 or frame.color.dtype != np.uint8:
+        raise FrameError(
+            f"colour must be (H, W, 3) uint8, got {frame.color.shape} {frame.color.dtype}"
+        )
+    if frame.depth_m is None or frame.depth_m.ndim != 2:
+        raise FrameError("the frame has no depth image; perception needs RGB-D")
+    if frame.depth_m.shape != frame.color.shape[:2]:
+        raise FrameError(
+            f"depth {frame.depth_m.shape} and colour {frame.color.shape[:2]} are not aligned"
+        )
+    if frame.depth_m.shape != (k.height, k.width):
+        raise FrameError(
+            f"image {frame.depth_m.shape[::-1]} does not match intrinsics {k.width}x{k.height}"
+        )
+    if np.asarray(frame.T_shelf_cam).shape != (4, 4):
+        raise FrameError("T_shelf_cam must be a 4x4 pose")
+    if not np.isfinite(frame.depth_m).any():
+        raise FrameError("the frame's depth is NaN everywhere (no depth)")
+
+
+def shelf_points(frame: Frame) -> FloatArray:
+    """(H, W, 3) shelf-frame points of every pixel; NaN where there is no depth."""
+    k = frame.intrinsics
+    h, w = frame.depth_m.shape
+    z = frame.depth_m.astype(np.float64)
+    z = np.where(z > 0, z, np.nan)
+    u = np.arange(w, dtype=np.float64)[None, :]
+    v = np.arange(h, dtype=np.float64)[:, None]
+    x = (u - k.cx) / k.fx * z
+    y = (v - k.cy) / k.fy * z
+    T = np.asarray(frame.T_shelf_cam, dtype=np.float64)
+    R, t = T[:3, :3], T[:3, 3]
+    pts = np.stack([x, y, z], axis=-1) @ R.T + t
+    return pts
+
+
+def pixel_rays(frame: Frame, us: FloatArray, vs: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Camera centre (3,) and unit ray directions (N, 3) in the shelf frame for pixels."""
+    k = frame.intrinsics
+    d = np.stack([(us - k.cx) / k.fx, (vs - k.cy) / k.fy, np.ones_like(us)], axis=-1)
+    T = np.asarray(frame.T_shelf_cam, dtype=np.float64)
+    d = d @ T[:3, :3].T
+    d /= np.linalg.norm(d, axis=-1, keepdims=True)
+    return T[:3, 3].copy(), d
+
+
+def project(frame: Frame, p_shelf: FloatArray) -> FloatArray:
+    """Pixel coordinates (N, 2) of shelf-frame points (N, 3)."""
+    k = frame.intrinsics
+    T = np.linalg.inv(np.asarray(frame.T_shelf_cam, dtype=np.float64))
+    p = np.atleast_2d(p_shelf) @ T[:3, :3].T + T[:3, 3]
+    return np.stack([k.fx * p[:, 0] / p[:, 2] + k.cx, k.fy * p[:, 1] / p[:, 2] + k.cy], axis=-1)

@@ -1,0 +1,305 @@
+"""One RGB-D frame -> a physically consistent scene, and the pointing target.
+
+Owns the pipeline: segment (YOLO or geometric), measure each box mask
+(:mod:`perception.features`), turn the measurements into scene-format boxes
+(inside the shelf, a hidden top face not trusted when a box stands on it), number
+them left to right, bottom to top (rows by bottom height, then x), keep the ids of
+a previous scene of the same shelf (Hungarian matching on centre distance), and
+repair small inconsistencies with :func:`sim.repair.repair_scene`, reporting every
+correction and what :func:`sim.check.check_settled` still finds.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+from scipy.optimize import linear_sum_assignment  # type: ignore[import-untyped]
+
+from hal.types import Frame
+from perception.errors import ConfigError
+from perception.features import FaceMeasurement, FeatureConfig, _depth, lab_image, measure_box
+from perception.geometry import check_frame, shelf_points
+from perception.pointing import PointingConfig, PointingMethod, PointingResult, point_target
+from perception.segment import Detection, Segmenter, SegmenterConfig, make_segmenter
+from sim.check import Issue, check_settled
+from sim.repair import Repair, repair_scene
+from sim.scene import BOUNDS_TOL_M, Box, Scene, Shelf
+
+ROW_TOL_M = 0.03
+MIN_BOX_SIDE_M = 0.04
+
+
+@dataclass(frozen=True, kw_only=True)
+class PerceptionConfig:
+    """Everything perception needs to know: the shelf, and each stage's settings."""
+
+    shelf: Shelf = field(default_factory=Shelf)
+    segmenter: SegmenterConfig = field(default_factory=SegmenterConfig)
+    features: FeatureConfig = field(default_factory=FeatureConfig)
+    pointing: PointingConfig = field(default_factory=PointingConfig)
+    match_radius_m: float = 0.08
+    repair: bool = True
+
+    def __post_init__(self) -> None:
+        if not self.match_radius_m > 0:
+            raise ConfigError(
+                f"PerceptionConfig.match_radius_m must be > 0, got {self.match_radius_m}"
+            )
+
+
+@dataclass(frozen=True)
+class PerceivedBox:
+    """A scene box and what was measured for it."""
+
+    box: Box
+    distance_m: float
+    depth_source: str
+    face_centre_m: tuple[float, float, float]
+    score: float
+    measurement: FaceMeasurement = field(repr=False, compare=False)
+
+
+@dataclass(frozen=True)
+class Perception:
+    """The outcome of perceiving one frame."""
+
+    scene: Scene
+    boxes: tuple[PerceivedBox, ...]
+    detections: tuple[Detection, ...] = field(repr=False)
+    arm: Detection | None = field(repr=False)
+    repairs: tuple[Repair, ...]
+    issues: tuple[Issue, ...]
+    segmenter: str
+    timings_ms: dict[str, float]
+    points: np.ndarray = field(repr=False, compare=False)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "scene": self.scene.to_dict(),
+            "boxes": [
+                {
+                    "id": p.box.id,
+                    "distance_m": round(p.distance_m, 4),
+                    "depth_source": p.depth_source,
+                    "face_centre_m": [round(v, 4) for v in p.face_centre_m],
+                    "score": round(p.score, 3),
+                }
+                for p in self.boxes
+            ],
+            "corrections": [str(r) for r in self.repairs],
+            "issues": [str(i) for i in self.issues],
+            "segmenter": self.segmenter,
+            "arm_seen": self.arm is not None,
+            "timings_ms": {k: round(v, 1) for k, v in self.timings_ms.items()},
+        }
+
+
+class Perceiver:
+    """Frames in, scenes out. Holds the segmenter (its model loads once)."""
+
+    def __init__(self, config: PerceptionConfig | None = None, segmenter: Segmenter | None = None):
+        self.config = config or PerceptionConfig()
+        self.segmenter = segmenter or make_segmenter(self.config.segmenter, self.config.shelf)
+
+    def perceive(self, frame: Frame, previous: Scene | None = None) -> Perception:
+        """The scene in this frame; ids follow ``previous`` where boxes match by position."""
+        check_frame(frame)
+        t0 = time.perf_counter()
+        dets = self.segmenter.segment(frame)
+        t1 = time.perf_counter()
+        result = self.from_detections(frame, dets, previous)
+        t2 = time.perf_counter()
+        result.timings_ms.update(segment=(t1 - t0) * 1e3, features=(t2 - t1) * 1e3)
+        result.timings_ms["total"] = (t2 - t0) * 1e3
+        return result
+
+    def from_detections(
+        self, frame: Frame, dets: list[Detection], previous: Scene | None = None
+    ) -> Perception:
+        """The scene from given instance masks (any segmenter, or ground truth in tests)."""
+        cfg = self.config
+        shelf = cfg.shelf
+        points = shelf_points(frame)
+        lab = lab_image(frame.color)
+        box_dets = sorted((d for d in dets if d.cls == "box"), key=lambda d: -d.score)
+        arms = [d for d in dets if d.cls == "arm"]
+        arm = max(arms, key=lambda d: d.area_px) if arms else None
+        union = np.zeros(frame.depth_m.shape, dtype=np.int32)
+        for d in box_dets:
+            union += d.mask
+        measured: list[tuple[FaceMeasurement, float]] = []
+        for d in box_dets:
+            others = (union - d.mask) > 0
+            if arm is not None:
+                others |= arm.mask
+            m = measure_box(
+                frame,
+                points=points,
+                lab=lab,
+                mask=d.mask,
+                others=others,
+                shelf=shelf,
+                config=cfg.features,
+            )
+            if m is None or min(m.width_m, m.height_m) < MIN_BOX_SIDE_M:
+                continue
+            if any(_same_face(m, k) for k, _ in measured):
+                continue  # a duplicate detection of a box already measured
+            measured.append((m, d.score))
+        measured = _distrust_hidden_faces(measured, shelf, cfg.features)
+        boxes = [_to_box(i + 1, m, shelf) for i, (m, _) in enumerate(measured)]
+        order = _reading_order(boxes)
+        ids = _stable_ids([boxes[i] for i in order], previous, cfg.match_radius_m)
+        perceived = []
+        final_boxes = []
+        for new_id, i in zip(ids, order, strict=True):
+            b = replace(boxes[i], id=new_id)
+            m, score = measured[i]
+            final_boxes.append(b)
+            perceived.append(
+                PerceivedBox(b, m.distance_m, m.depth_source, m.face_centre_m, score, m)
+            )
+        scene = Scene(shelf=shelf, boxes=tuple(final_boxes))
+        repairs: list[Repair] = []
+        if cfg.repair and scene.boxes:
+            scene, repairs = repair_scene(scene)
+            by_id = {b.id: b for b in scene.boxes}
+            perceived = [replace(p, box=by_id[p.box.id]) for p in perceived]
+        issues = check_settled(scene) if scene.boxes else []
+        return Perception(
+            scene=scene,
+            boxes=tuple(perceived),
+            detections=tuple(dets),
+            arm=arm,
+            repairs=tuple(repairs),
+            issues=tuple(issues),
+            segmenter=getattr(self.segmenter, "name", type(self.segmenter).__name__),
+            timings_ms={},
+            points=points,
+        )
+
+    def point(
+        self, frame: Frame, perception: Perception, method: PointingMethod | None = None
+    ) -> PointingResult:
+        """Which box of ``perception.scene`` the person points at in ``frame``.
+
+        The arm comes from ``perception`` (the same frame) when it saw one.
+        """
+        arm = perception.arm.mask if perception.arm is not None else None
+        cam = np.asarray(frame.T_shelf_cam, dtype=np.float64)[:3, 3]
+        return point_target(
+            perception.points,
+            arm,
+            scene=perception.scene,
+            camera_m=cam,
+            config=self.config.pointing,
+            method=method,
+        )
+
+
+def _same_face(a: FaceMeasurement, b: FaceMeasurement) -> bool:
+    overlap = np.logical_and(a.face_mask, b.face_mask).sum()
+    return bool(overlap > 0.5 * min(a.face_px, b.face_px))
+
+
+def _distrust_hidden_faces(
+    measured: list[tuple[FaceMeasurement, float]], shelf: Shelf, features: FeatureConfig
+) -> list[tuple[FaceMeasurement, float]]:
+    """A top face under another box, or a side face beside one, shows only part of its depth."""
+    out = []
+    for i, (meas, score) in enumerate(measured):
+        m = meas
+        top, side = m.top_depth_m, m.side_depth_m
+        mx0, mx1 = m.face_centre_m[0] - m.width_m / 2, m.face_centre_m[0] + m.width_m / 2
+        mz0, mz1 = m.face_centre_m[2] - m.height_m / 2, m.face_centre_m[2] + m.height_m / 2
+        for j, (o, _) in enumerate(measured):
+            if i == j:
+                continue
+            ox0, ox1 = o.face_centre_m[0] - o.width_m / 2, o.face_centre_m[0] + o.width_m / 2
+            oz0, oz1 = o.face_centre_m[2] - o.height_m / 2, o.face_centre_m[2] + o.height_m / 2
+            x_overlap = min(mx1, ox1) - max(mx0, ox0)
+            z_overlap = min(mz1, oz1) - max(mz0, oz0)
+            if x_overlap > 0.01 and abs(oz0 - mz1) < 0.03:
+                top = None
+            if z_overlap > 0.01 and (abs(ox0 - mx1) < 0.04 or abs(mx0 - ox1) < 0.04):
+                side = None
+        if (top, side) != (m.top_depth_m, m.side_depth_m):
+            depth, source = _depth(
+                width=m.width_m,
+                height=m.height_m,
+                top_d=top,
+                side_d=side,
+                shelf=shelf,
+                c=features,
+            )
+            shift = (depth - m.depth_m) / 2
+            th = math.radians(m.yaw_deg)
+            cx, cy, cz = m.centre_m
+            m = replace(
+                m,
+                depth_m=depth,
+                depth_source=source,
+                centre_m=(cx - math.sin(th) * shift, cy + math.cos(th) * shift, cz),
+            )
+        out.append((m, score))
+    return out
+
+
+def _to_box(box_id: int, m: FaceMeasurement, shelf: Shelf) -> Box:
+    """A scene box from a measurement, moved inside the shelf where it pokes out."""
+    w, d, h = m.width_m, m.depth_m, m.height_m
+    yaw = max(-180.0, min(180.0, m.yaw_deg))
+    x, y, z = m.centre_m
+    h = min(h, shelf.height)
+    z = min(max(z, h / 2), shelf.height - h / 2)
+    y = min(max(y, 0.0), shelf.depth)
+    box = Box(
+        id=box_id, size=(w, d, h), position=(x, y, z), yaw_deg=yaw, color=m.color, label=m.label
+    )
+    x0, x1 = box.extent_x()
+    if x1 - x0 > shelf.width:
+        w = max(MIN_BOX_SIDE_M, w - (x1 - x0 - shelf.width) - BOUNDS_TOL_M)
+        box = replace(box, size=(w, d, h))
+        x0, x1 = box.extent_x()
+    if x0 < 0:
+        x -= x0
+    elif x1 > shelf.width:
+        x -= x1 - shelf.width
+    return replace(box, position=(round(x, 4), round(y, 4), round(z, 4)))
+
+
+def _reading_order(boxes: list[Box]) -> list[int]:
+    """Indices in reading order for ids: rows by bottom height (bottom first), then x."""
+    idx = sorted(range(len(boxes)), key=lambda i: boxes[i].bottom_z)
+    rows: list[list[int]] = []
+    for i in idx:
+        if rows and boxes[i].bottom_z - boxes[rows[-1][0]].bottom_z <= ROW_TOL_M:
+            rows[-1].append(i)
+        else:
+            rows.append([i])
+    return [i for row in rows for i in sorted(row, key=lambda j: boxes[j].position[0])]
+
+
+def _stable_ids(boxes: list[Box], previous: Scene | None, radius_m: float) -> list[int]:
+    """1..n in order, or the ids of ``previous`` for boxes that match by centre distance."""
+    if previous is None or not previous.boxes or not boxes:
+        return list(range(1, len(boxes) + 1))
+    cost = np.array([[math.dist(b.position, p.position) for p in previous.boxes] for b in boxes])
+    rows, cols = linear_sum_assignment(cost)
+    ids: list[int | None] = [None] * len(boxes)
+    for r, c in zip(rows, cols, strict=True):
+        if cost[r, c] <= radius_m:
+            ids[r] = previous.boxes[c].id
+    nxt = max(previous.ids()) + 1
+    out = []
+    for i in ids:
+        if i is None:
+            out.append(nxt)
+            nxt += 1
+        else:
+            out.append(i)
+    return out

@@ -1,0 +1,206 @@
+"""Perception on rendered frames with known ground truth: features, ids, pointing, errors."""
+
+from __future__ import annotations
+
+import math
+import zipfile
+from collections.abc import Iterator
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from hal.factory import Rig, RigConfig, create_rig
+from hal.sim.camera import ARM_SEGMENT, SimCamera
+from hal.types import Frame
+from perception.dataset import yolo_label_lines
+from perception.errors import FrameError, PerceptionError, WeightsCorruptError, WeightsMissingError
+from perception.evaluate import ap_records, mask_ap
+from perception.perceive import Perceiver, PerceptionConfig
+from perception.segment import Detection, GeometricSegmenter, SegmenterConfig, load_yolo
+from sim.scene import Box, Scene
+
+SCENE = Scene(
+    boxes=(
+        Box(id=1, size=(0.23, 0.31, 0.25), position=(0.20, 0.155, 0.125), color="brown"),
+        Box(id=2, size=(0.30, 0.25, 0.20), position=(0.52, 0.13, 0.10), color="blue", label=True),
+        Box(id=3, size=(0.20, 0.20, 0.20), position=(0.82, 0.10, 0.10), color="red"),
+        Box(id=4, size=(0.20, 0.20, 0.20), position=(0.52, 0.10, 0.30), color="yellow"),
+    )
+)
+
+
+@pytest.fixture(scope="module")
+def rig() -> Iterator[Rig]:
+    with create_rig(RigConfig(), scene=SCENE) as r:
+        yield r
+
+
+@pytest.fixture(scope="module")
+def still(rig: Rig) -> tuple[Frame, np.ndarray]:
+    cam = rig.camera
+    assert isinstance(cam, SimCamera)
+    frame = cam.read()
+    return frame, cam.truth().copy()
+
+
+def _geometric() -> Perceiver:
+    return Perceiver(PerceptionConfig(segmenter=SegmenterConfig(kind="geometric")))
+
+
+def _truth_dets(truth: np.ndarray) -> list[Detection]:
+    dets = [Detection(truth == i, "box", 1.0) for i in np.unique(truth) if i > 0]
+    if (truth == ARM_SEGMENT).any():
+        dets.append(Detection(truth == ARM_SEGMENT, "arm", 1.0))
+    return dets
+
+
+def test_features_from_true_masks_match_the_ground_truth(still: tuple[Frame, np.ndarray]) -> None:
+    frame, truth = still
+    result = _geometric().from_detections(frame, _truth_dets(truth))
+    assert len(result.scene.boxes) == len(SCENE.boxes)
+    for b in result.scene.boxes:
+        t = min(SCENE.boxes, key=lambda t: math.dist(t.position, b.position))
+        assert abs(b.size[0] - t.size[0]) < 0.012
+        assert abs(b.size[2] - t.size[2]) < 0.012
+        assert abs(b.yaw_deg - t.yaw_deg) < 2.0
+        assert b.color == t.color
+        assert b.label == t.label
+        assert math.dist(b.position, t.position) < 0.03
+
+
+def test_ids_run_left_to_right_bottom_to_top(still: tuple[Frame, np.ndarray]) -> None:
+    frame, truth = still
+    scene = _geometric().from_detections(frame, _truth_dets(truth)).scene
+    xs_bottom = [b.position[0] for b in scene.boxes if b.bottom_z < 0.05]
+    assert xs_bottom == sorted(xs_bottom)
+    assert scene.box(len(scene.boxes)).bottom_z > 0.15  # the box on top is numbered last
+
+
+def test_ids_stay_stable_against_a_previous_scene(still: tuple[Frame, np.ndarray]) -> None:
+    frame, truth = still
+    p = _geometric()
+    first = p.from_detections(frame, _truth_dets(truth)).scene
+    renumbered = first.replace_boxes([replace(b, id=b.id + 10) for b in first.boxes])
+    again = p.from_detections(frame, _truth_dets(truth), previous=renumbered).scene
+    assert sorted(again.ids()) == sorted(renumbered.ids())
+
+
+def test_perceived_scene_is_physically_consistent(still: tuple[Frame, np.ndarray]) -> None:
+    frame, _ = still
+    result = _geometric().perceive(frame)
+    assert len(result.scene.boxes) >= 3
+    assert result.issues == ()
+
+
+def test_geometric_segmenter_separates_the_boxes(still: tuple[Frame, np.ndarray]) -> None:
+    frame, truth = still
+    dets = [d for d in GeometricSegmenter().segment(frame) if d.cls == "box"]
+    records, n_gt = ap_records(dets, truth, [1, 2, 3, 4])
+    ap50, _ = mask_ap(records, n_gt)
+    assert ap50 > 0.7
+
+
+def test_mask_ap_of_the_truth_itself_is_one(still: tuple[Frame, np.ndarray]) -> None:
+    _, truth = still
+    records, n_gt = ap_records(_truth_dets(truth), truth, [1, 2, 3, 4])
+    assert mask_ap(records, n_gt) == (1.0, 1.0)
+
+
+@pytest.mark.parametrize("method", ["fingertip", "ray"])
+def test_pointing_at_the_middle_box_is_found(rig: Rig, method: str) -> None:
+    p = _geometric()
+    scene = p.perceive(rig.camera.read()).scene
+    target = min(scene.boxes, key=lambda b: abs(b.position[0] - 0.52) + b.position[2])
+    rig.operator.point_at(2)
+    try:
+        frame = rig.camera.read()
+        result = p.perceive(frame)
+        pointed = p.point(frame, replace(result, scene=scene), method)  # type: ignore[arg-type]
+    finally:
+        rig.operator.point_at(None)
+    assert pointed.pointing
+    if method == "ray":
+        assert pointed.box_id == target.id
+
+
+def test_no_arm_in_view_is_not_pointing(still: tuple[Frame, np.ndarray]) -> None:
+    frame, _ = still
+    p = _geometric()
+    pointed = p.point(frame, p.perceive(frame))
+    assert not pointed.pointing
+    assert pointed.box_id is None
+    assert pointed.reason == "no arm in view"
+
+
+def test_empty_shelf_gives_an_empty_scene() -> None:
+    with create_rig(RigConfig(), scene=Scene()) as r:
+        frame = r.camera.read()
+    result = _geometric().perceive(frame)
+    assert result.scene.boxes == ()
+    assert not _geometric().point(frame, result).pointing
+
+
+def test_frame_with_nan_depth_is_a_frame_error(still: tuple[Frame, np.ndarray]) -> None:
+    frame, _ = still
+    blind = replace(frame, depth_m=np.full_like(frame.depth_m, np.nan))
+    with pytest.raises(FrameError, match="NaN everywhere"):
+        _geometric().perceive(blind)
+
+
+def test_frame_without_depth_is_a_frame_error(still: tuple[Frame, np.ndarray]) -> None:
+    frame, _ = still
+    flat = replace(frame, depth_m=np.zeros((2, 2, 2), dtype=np.float32))
+    with pytest.raises(FrameError):
+        _geometric().perceive(flat)
+
+
+def test_partly_missing_depth_still_perceives(still: tuple[Frame, np.ndarray]) -> None:
+    frame, _ = still
+    holes = frame.depth_m.copy()
+    holes[np.random.default_rng(0).random(holes.shape) < 0.05] = np.nan
+    result = _geometric().perceive(replace(frame, depth_m=holes))
+    assert len(result.scene.boxes) >= 3
+
+
+def test_missing_weights_are_a_typed_one_line_error(tmp_path: Path) -> None:
+    with pytest.raises(WeightsMissingError) as e:
+        load_yolo(tmp_path / "nothing.pt")
+    assert isinstance(e.value, FileNotFoundError)
+    assert "\n" not in str(e.value)
+
+
+@pytest.mark.parametrize("content", [b"", b"not a checkpoint at all", "zip"])
+def test_corrupt_weights_are_a_typed_one_line_error(tmp_path: Path, content: object) -> None:
+    path = tmp_path / "bad.pt"
+    if content == "zip":
+        with zipfile.ZipFile(path, "w") as z:
+            z.writestr("archive/data.pkl", b"garbage")
+    else:
+        assert isinstance(content, bytes)
+        path.write_bytes(content)
+    with pytest.raises(WeightsCorruptError) as e:
+        load_yolo(path)
+    assert isinstance(e.value, PerceptionError)
+    assert "\n" not in str(e.value).strip()
+
+
+def test_auto_segmenter_falls_back_to_geometric_without_weights(tmp_path: Path) -> None:
+    from perception.segment import YoloConfig, make_segmenter
+
+    cfg = SegmenterConfig(kind="auto", yolo=YoloConfig(weights=tmp_path / "none.pt"))
+    assert make_segmenter(cfg).name == "geometric"
+
+
+def test_yolo_labels_are_normalised_polygons(still: tuple[Frame, np.ndarray]) -> None:
+    _, truth = still
+    lines = yolo_label_lines(truth)
+    assert len(lines) == 4
+    for line in lines:
+        cls, *coords = line.split()
+        assert cls == "0"
+        values = [float(v) for v in coords]
+        assert len(values) % 2 == 0
+        assert len(values) >= 6
+        assert all(0.0 <= v <= 1.0 for v in values)
