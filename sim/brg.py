@@ -176,9 +176,9 @@ def _naive(scene: Scene, cfg: BrgConfig) -> tuple[Edges, int, float, list[str]]:
 _FORKED: dict[str, tuple[Twin, BrgConfig, bool]] = {}
 
 
-def _work(box_ids: list[int]) -> list[tuple[int, Outcome]]:
+def _work(box_id: int) -> tuple[int, Outcome]:
     twin, cfg, extract = _FORKED["job"]
-    return [(i, _one(twin, cfg, extract, i)) for i in box_ids]
+    return box_id, _one(twin, cfg, extract, box_id)
 
 
 def _one(twin: Twin, cfg: BrgConfig, extract: bool, box_id: int) -> Outcome:
@@ -193,7 +193,7 @@ def _one(twin: Twin, cfg: BrgConfig, extract: bool, box_id: int) -> Outcome:
 
 
 def _simulate_removals(twin: Twin, cfg: BrgConfig, *, extract: bool) -> tuple[Edges, int, float]:
-    contacts = twin.box_contacts()
+    contacts = twin.contacts
     if extract:
         todo = [i for i in twin.world.box_ids() if contacts[i]]
     else:
@@ -211,15 +211,16 @@ def _map(twin: Twin, cfg: BrgConfig, extract: bool, todo: list[int]) -> list[tup
     if workers <= 1:
         return [(i, _one(twin, cfg, extract, i)) for i in todo]
     # Forked children inherit the settled PyBullet world (DIRECT mode lives in this
-    # process's memory), so every worker starts from the very same state.
-    chunks = [todo[k::workers] for k in range(workers)]
+    # process's memory), so every worker starts from the very same state. Boxes low
+    # down (long collapses) go first and are handed out one at a time, to balance.
+    longest_first = sorted(todo, key=lambda i: (twin.rest[i][2], i))
     _FORKED["job"] = (twin, cfg, extract)
     try:
         with multiprocessing.get_context("fork").Pool(workers) as pool:
-            parts = pool.map(_work, chunks)
+            results = list(pool.imap_unordered(_work, longest_first, chunksize=1))
     finally:
         _FORKED.clear()
-    return sorted((r for part in parts for r in part), key=lambda r: r[0])
+    return sorted(results, key=lambda r: r[0])
 
 
 # --- robust ----------------------------------------------------------------------------
