@@ -19,6 +19,7 @@ from dataclasses import dataclass, field
 import cv2
 import numpy as np
 import numpy.typing as npt
+from scipy import ndimage  # type: ignore[import-untyped]
 
 from hal.types import Frame
 from perception.errors import ConfigError
@@ -142,7 +143,7 @@ def measure_box(  # noqa: PLR0915 - one measurement, read top to bottom
     points: FloatArray,
     lab: FloatArray,
     mask: npt.NDArray[np.bool_],
-    others: npt.NDArray[np.bool_],
+    claimed: npt.NDArray[np.int32],
     shelf: Shelf,
     config: FeatureConfig,
 ) -> FaceMeasurement | None:
@@ -152,7 +153,8 @@ def measure_box(  # noqa: PLR0915 - one measurement, read top to bottom
         points: (H, W, 3) shelf-frame points of the frame (NaN without depth).
         lab: (H, W, 3) Lab image of the frame.
         mask: this box's instance mask.
-        others: union of the other boxes' masks (the face may not grow into them).
+        claimed: per pixel, how many box masks hold it (this one included), +1000 for
+            the arm; the face may not grow into pixels other masks hold.
     """
     c = config
     ys_, xs_ = np.nonzero(mask)
@@ -161,6 +163,7 @@ def measure_box(  # noqa: PLR0915 - one measurement, read top to bottom
     y0, y1 = max(0, ys_.min() - 4), min(mask.shape[0], ys_.max() + 5)
     x0, x1 = max(0, xs_.min() - 4), min(mask.shape[1], xs_.max() + 5)
     m = mask[y0:y1, x0:x1]
+    others = (claimed[y0:y1, x0:x1] - m) > 0
     P = points[y0:y1, x0:x1]
     valid = np.isfinite(P[..., 1])
     core = cv2.erode(m.astype(np.uint8), np.ones((3, 3), np.uint8), iterations=2) > 0
@@ -174,7 +177,7 @@ def measure_box(  # noqa: PLR0915 - one measurement, read top to bottom
     # Face pixels: the mask, grown by 2 px where nobody else claims the pixel, whose
     # depth lies on the plane.
     grown = cv2.dilate(m.astype(np.uint8), np.ones((5, 5), np.uint8)) > 0
-    grown &= ~others[y0:y1, x0:x1] | m
+    grown &= ~others | m
     with np.errstate(invalid="ignore"):
         on_plane = valid & (np.abs(P[..., 1] - (a * P[..., 0] + cc)) < c.plane_tol_m)
         # Board fronts lie in the same plane as the boxes standing on them.
@@ -186,7 +189,8 @@ def measure_box(  # noqa: PLR0915 - one measurement, read top to bottom
     if n <= 1:
         return None
     big = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
-    face = lbl == big
+    # Depth noise leaves pinholes in the face; the label plate stands 1 mm proud of it.
+    face = ndimage.binary_fill_holes(lbl == big)
     if face.sum() < c.min_face_px:
         return None
     theta = math.atan(a)
@@ -211,7 +215,7 @@ def measure_box(  # noqa: PLR0915 - one measurement, read top to bottom
     top_z, bottom_z = z_mid + height / 2, z_mid - height / 2
     # Visible top face (boxes below the camera) and side faces.
     ring = cv2.dilate(m.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
-    ring &= ~others[y0:y1, x0:x1] | m
+    ring &= ~others | m
     ring &= valid & ~face
     rp = P[ring]
     top_d = side_d = None

@@ -128,20 +128,19 @@ class Perceiver:
         box_dets = sorted((d for d in dets if d.cls == "box"), key=lambda d: -d.score)
         arms = [d for d in dets if d.cls == "arm"]
         arm = max(arms, key=lambda d: d.area_px) if arms else None
-        union = np.zeros(frame.depth_m.shape, dtype=np.int32)
+        claimed = np.zeros(frame.depth_m.shape, dtype=np.int32)
         for d in box_dets:
-            union += d.mask
+            claimed += d.mask
+        if arm is not None:
+            claimed += arm.mask.astype(np.int32) * 1000
         measured: list[tuple[FaceMeasurement, float]] = []
         for d in box_dets:
-            others = (union - d.mask) > 0
-            if arm is not None:
-                others |= arm.mask
             m = measure_box(
                 frame,
                 points=points,
                 lab=lab,
                 mask=d.mask,
-                others=others,
+                claimed=claimed,
                 shelf=shelf,
                 config=cfg.features,
             )
@@ -202,6 +201,8 @@ class Perceiver:
 
 
 def _same_face(a: FaceMeasurement, b: FaceMeasurement) -> bool:
+    if math.dist(a.face_centre_m, b.face_centre_m) > 0.5 * max(a.width_m, a.height_m):
+        return False
     overlap = np.logical_and(a.face_mask, b.face_mask).sum()
     return bool(overlap > 0.5 * min(a.face_px, b.face_px))
 

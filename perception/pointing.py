@@ -48,8 +48,9 @@ class PointingConfig:
     tip_fraction: float = 0.02
     max_tip_gap_m: float = 0.45
     min_axis_y: float = 0.2
-    min_arm_length_m: float = 0.12
+    min_arm_length_m: float = 0.08
     ambiguity_margin_m: float = 0.02
+    tip_length_m: float = 0.25
     seed: int = 0
 
     def __post_init__(self) -> None:
@@ -193,15 +194,9 @@ def point_target(
         runner = scene.boxes[int(order[1])].id if len(order) > 1 else None
         point = tip
     else:
-        # The cloud is the arm's visible surface: move the axis back by the radius.
-        view = centroid - camera_m
-        view -= axis * float(view @ axis)
-        view /= max(float(np.linalg.norm(view)), 1e-9)
-        side = np.cross(axis, view)
-        across = (cloud - centroid) @ side
-        radius = 0.5 * float(np.percentile(across, 95) - np.percentile(across, 5))
-        centre = centroid + view * radius
-        origin = centre + axis * float(proj.max())
+        centre, axis = fit_arm_axis(cloud, centroid, axis, camera_m, config.tip_length_m)
+        tip_along = float(((cloud - centre) @ axis).max())
+        origin = centre + axis * tip_along
         best, margin, runner, point = _cast(origin, axis, scene)
     margin_m = None if math.isinf(margin) else round(margin, 4)
     ambiguous = margin_m is not None and margin_m < config.ambiguity_margin_m
@@ -216,6 +211,55 @@ def point_target(
         "pointing",
         n,
     )
+
+
+def fit_arm_axis(
+    cloud: FloatArray,
+    centroid: FloatArray,
+    axis: FloatArray,
+    camera_m: FloatArray,
+    tip_length_m: float,
+) -> tuple[FloatArray, FloatArray]:
+    """The arm's centre line: a cylinder fitted to its fingertip end's visible surface.
+
+    The camera sees one side of the arm, so the points' centroid lies a radius in
+    front of the axis, and a short piece cut by the image border has a PCA axis
+    that follows the cut. A least-squares cylinder (axis point, direction, radius)
+    started from PCA fixes both.
+
+    Returns:
+        A point on the axis and the unit direction (pointing into the shelf).
+    """
+    from scipy.optimize import least_squares  # type: ignore[import-untyped]
+
+    along = (cloud - centroid) @ axis
+    pts = cloud[along >= along.max() - tip_length_m]
+    if len(pts) < 30:
+        pts = cloud
+    c0 = pts.mean(axis=0)
+    view = c0 - camera_m
+    view -= axis * float(view @ axis)
+    view /= max(float(np.linalg.norm(view)), 1e-9)
+    e1 = view
+    e2 = np.cross(axis, e1)
+    r0 = 0.04
+    start = c0 + view * r0
+
+    def model(q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        d = axis + q[2] * e1 + q[3] * e2
+        return start + q[0] * e1 + q[1] * e2, d / np.linalg.norm(d)
+
+    def residual(q: FloatArray) -> FloatArray:
+        c, d = model(q)
+        rel = pts - c
+        perp = rel - (rel @ d)[:, None] * d[None, :]
+        return np.asarray(np.linalg.norm(perp, axis=1) - q[4], dtype=np.float64)
+
+    sol = least_squares(residual, np.array([0.0, 0.0, 0.0, 0.0, r0]), method="lm")
+    c, d = model(sol.x)
+    if not (0.01 < sol.x[4] < 0.1) or d @ axis < 0.8:
+        return start, axis  # the fit wandered off: keep PCA moved by a typical radius
+    return c, d if d[1] >= 0 else -d
 
 
 def _cast(

@@ -16,6 +16,7 @@ back to the geometric one when the weights are missing).
 from __future__ import annotations
 
 import pickle
+import warnings
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -89,6 +90,8 @@ class GeometricConfig:
     arm_min_area_px: int = 120
     arm_front_y_m: float = -0.05
     gap_m: float = 0.02
+    split_step_m: float = 0.002
+    split_min_rows: int = 12
     color_edges: bool = True
 
     def __post_init__(self) -> None:
@@ -238,21 +241,7 @@ class GeometricSegmenter:
             )
             for b in s.boards[1:]:
                 inside &= ~((z > b - 0.022) & (z < b + 0.004))
-            yy = np.where(valid, y, 1e3)
-            edge = np.zeros_like(inside)
-            dh = np.abs(np.diff(yy, axis=1)) > c.step_m
-            dv = np.abs(np.diff(yy, axis=0)) > c.step_m
-            # Gaps between boxes are 2-3 px wide: the median filter closes them, raw depth not.
-            raw = np.where(np.isfinite(frame.depth_m), frame.depth_m, 1e3)
-            dh |= np.abs(np.diff(raw, axis=1)) > c.gap_m
-            dv |= np.abs(np.diff(raw, axis=0)) > c.gap_m
-        edge[:, 1:] |= dh
-        edge[:, :-1] |= dh
-        edge[1:, :] |= dv
-        edge[:-1, :] |= dv
-        if c.color_edges:
-            gray = cv2.cvtColor(frame.color, cv2.COLOR_RGB2GRAY)
-            edge |= cv2.Canny(gray, 12, 30) > 0
+        edge = self._edges(frame, y, valid)
         core = inside & ~edge
         n, labels, stats, _ = cv2.connectedComponentsWithStats(
             core.astype(np.uint8), connectivity=4
@@ -268,20 +257,88 @@ class GeometricSegmenter:
         taken = np.zeros_like(inside)
         order = sorted(np.flatnonzero(keep), key=lambda i: -int(stats[i, cv2.CC_STAT_AREA]))
         for i in order:
+            bx, by, bw, bh = (int(v) for v in stats[i, :4])
+            sl = (slice(max(0, by - 1), by + bh + 1), slice(max(0, bx - 1), bx + bw + 1))
             # Labels and prints make components inside a face: fill holes, drop what is inside.
-            m = ndimage.binary_fill_holes(labels == i)
-            if (m & taken).sum() > 0.8 * m.sum():
+            crop = ndimage.binary_fill_holes(labels[sl] == i)
+            if (crop & taken[sl]).sum() > 0.8 * crop.sum():
                 continue
-            m &= ~taken
-            taken |= m
-            ys = y[m & core]
-            spread = float(np.mean(np.abs(ys - np.median(ys)) < 0.005)) if ys.size else 0.0
-            score = 0.5 * spread + 0.5 * min(1.0, float(stats[i, cv2.CC_STAT_AREA]) / 3000.0)
-            out.append(Detection(mask=m, cls="box", score=score))
+            crop &= ~taken[sl]
+            taken[sl] |= crop
+            for part in self._split_rows(crop, x[sl], y[sl], core[sl]):
+                m = np.zeros_like(inside)
+                m[sl] = part
+                ys = y[m & core]
+                spread = float(np.mean(np.abs(ys - np.median(ys)) < 0.005)) if ys.size else 0.0
+                score = 0.5 * spread + 0.5 * min(1.0, float(part.sum()) / 3000.0)
+                out.append(Detection(mask=m, cls="box", score=score))
         arm = self._arm(x, y, z, valid)
         if arm is not None:
             out.append(arm)
         return out
+
+    def _edges(
+        self, frame: Frame, y: npt.NDArray[np.float64], valid: npt.NDArray[np.bool_]
+    ) -> npt.NDArray[np.bool_]:
+        """Pixels at a depth step (smoothed), a gap (raw depth) or a colour edge."""
+        c = self.config
+        yy = np.where(valid, y, 1e3)
+        edge = np.zeros(y.shape, dtype=bool)
+        dh = np.abs(np.diff(yy, axis=1)) > c.step_m
+        dv = np.abs(np.diff(yy, axis=0)) > c.step_m
+        # Gaps between boxes are 2-3 px wide: the median filter closes them, raw depth not.
+        raw = np.where(np.isfinite(frame.depth_m), frame.depth_m, 1e3)
+        dh |= np.abs(np.diff(raw, axis=1)) > c.gap_m
+        dv |= np.abs(np.diff(raw, axis=0)) > c.gap_m
+        edge[:, 1:] |= dh
+        edge[:, :-1] |= dh
+        edge[1:, :] |= dv
+        edge[:-1, :] |= dv
+        if c.color_edges:
+            gray = cv2.cvtColor(frame.color, cv2.COLOR_RGB2GRAY)
+            edge |= cv2.Canny(gray, 12, 30) > 0
+        return edge
+
+    def _split_rows(
+        self,
+        m: npt.NDArray[np.bool_],
+        x: npt.NDArray[np.float64],
+        y: npt.NDArray[np.float64],
+        core: npt.NDArray[np.bool_],
+    ) -> list[npt.NDArray[np.bool_]]:
+        """Cut a face where its depth steps between rows (stacked boxes of one colour).
+
+        Fronts of stacked boxes differ by a few mm, below the per-pixel step threshold
+        but clear in the row medians of the depth residual to the face's plane.
+        """
+        c = self.config
+        sel = m & core & np.isfinite(y)
+        if sel.sum() < 2 * c.min_area_px:
+            return [m]
+        A = np.stack([x[sel], np.ones(int(sel.sum()))], axis=1)
+        sol, *_ = np.linalg.lstsq(A, y[sel], rcond=None)
+        with np.errstate(invalid="ignore"):
+            resid = np.where(sel, y - (sol[0] * x + sol[1]), np.nan)
+        rows = np.flatnonzero(sel.sum(axis=1) >= 8)
+        if rows.size < 2 * c.split_min_rows:
+            return [m]
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            prof = np.nanmedian(resid[rows], axis=1)
+        k = c.split_min_rows
+        cs = np.concatenate([[0.0], np.cumsum(prof)])
+        j = np.arange(k, rows.size - k + 1)
+        steps = np.abs((cs[j + k] - cs[j]) - (cs[j] - cs[j - k])) / k
+        if steps.size == 0 or float(steps.max()) < c.split_step_m:
+            return [m]
+        cut = int(rows[int(j[int(np.argmax(steps))])])
+        top, bottom = m.copy(), m.copy()
+        top[cut:] = False
+        bottom[:cut] = False
+        return [
+            *self._split_rows(top, x, y, core),
+            *self._split_rows(bottom, x, y, core),
+        ]
 
     def _arm(
         self,
