@@ -242,7 +242,9 @@ def evaluate(  # noqa: PLR0915 - one measurement loop, read top to bottom
                     matched = dict(_match_boxes(res.scene, truth_scene))
                     t0 = time.perf_counter()
                     dets = perceiver.segmenter.segment(frame2)
-                    arms = [d for d in dets if d.cls == "arm"]
+                    arms = [
+                        d for d in dets if d.cls == "arm" and d.score >= perceiver.config.min_score
+                    ]
                     arm = max(arms, key=lambda d: d.area_px).mask if arms else None
                     t1 = time.perf_counter()
                     pts = shelf_points(frame2)

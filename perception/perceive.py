@@ -43,8 +43,13 @@ class PerceptionConfig:
     pointing: PointingConfig = field(default_factory=PointingConfig)
     match_radius_m: float = 0.08
     repair: bool = True
+    min_score: float = 0.4
 
     def __post_init__(self) -> None:
+        if not 0 <= self.min_score < 1:
+            raise ConfigError(
+                f"PerceptionConfig.min_score must be within [0, 1), got {self.min_score}"
+            )
         if not self.match_radius_m > 0:
             raise ConfigError(
                 f"PerceptionConfig.match_radius_m must be > 0, got {self.match_radius_m}"
@@ -125,8 +130,9 @@ class Perceiver:
         shelf = cfg.shelf
         points = shelf_points(frame)
         lab = lab_image(frame.color)
-        box_dets = sorted((d for d in dets if d.cls == "box"), key=lambda d: -d.score)
-        arms = [d for d in dets if d.cls == "arm"]
+        kept = [d for d in dets if d.score >= cfg.min_score]
+        box_dets = sorted((d for d in kept if d.cls == "box"), key=lambda d: -d.score)
+        arms = [d for d in kept if d.cls == "arm"]
         arm = max(arms, key=lambda d: d.area_px) if arms else None
         claimed = np.zeros(frame.depth_m.shape, dtype=np.int32)
         for d in box_dets:

@@ -67,7 +67,7 @@ class YoloConfig:
 
     weights: Path = DEFAULT_WEIGHTS
     imgsz: int = 320
-    conf: float = 0.35
+    conf: float = 0.05  # low: mask AP needs the tail; perception keeps >= min_score
     iou: float = 0.6
     threads: int = 2
 
@@ -167,12 +167,12 @@ class YoloSegmenter:
 
         torch.set_num_threads(self.config.threads)
         self._model = load_yolo(self.config.weights)
+        # The first call builds the graph and takes seconds: do it now, not on a live frame.
+        self._predict(np.zeros((640, 480, 3), dtype=np.uint8))
 
-    def segment(self, frame: Frame) -> list[Detection]:
-        check_frame(frame)
+    def _predict(self, bgr: npt.NDArray[np.uint8]) -> Any:
         c = self.config
-        bgr = np.ascontiguousarray(frame.color[:, :, ::-1])
-        result = self._model.predict(
+        return self._model.predict(
             bgr,
             imgsz=c.imgsz,
             conf=c.conf,
@@ -182,6 +182,10 @@ class YoloSegmenter:
             device="cpu",
             max_det=120,
         )[0]
+
+    def segment(self, frame: Frame) -> list[Detection]:
+        check_frame(frame)
+        result = self._predict(np.ascontiguousarray(frame.color[:, :, ::-1]))
         if result.masks is None:
             return []
         masks = result.masks.data.cpu().numpy() > 0.5
