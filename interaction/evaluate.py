@@ -251,69 +251,109 @@ def speech_phrases(box_ids: list[int]) -> list[str]:
 GARBAGE_AUDIO = ("silence", "white noise", "hum", "long speech", "out of vocabulary")
 
 
+#: Voices of the round trip: two espeak-ng en-us voices at two speaking rates, so the
+#: measure is not one tuned voice.
+SPEECH_VOICES = ("gmw/en-us@150", "gmw/en-us+f3@170")
+
+
+def _voice(spec: str) -> tuple[str, int]:
+    name, _, rate = spec.partition("@")
+    try:
+        return name, int(rate) if rate else 150
+    except ValueError as e:
+        raise ValueError(f"voice {spec!r}: expected VOICE or VOICE@WPM") from e
+
+
 def evaluate_speech(
     box_ids: list[int],
     *,
     workdir: Path,
+    voices: tuple[str, ...] = SPEECH_VOICES,
     progress: Callable[[int], None] | None = None,
 ) -> dict[str, Any]:
-    """espeak-ng voice -> pocketsphinx: exact-match rate, and garbage rejection."""
+    """espeak-ng voices -> pocketsphinx: exact-match rate per voice, and garbage rejection.
+
+    Each voice gets its own recogniser (its cepstral mean adapts within a voice's
+    run, as it would to one speaker). Junk audio is tested with the first voice's.
+    """
+    from interaction.speech.audio import read_wav
+    from interaction.speech.stt import PocketsphinxStt
+    from interaction.speech.tts import TtsConfig, TtsWorker
+
+    phrases = speech_phrases(box_ids)
+    per_voice: dict[str, dict[str, Any]] = {}
+    rejected: dict[str, bool] = {}
+    done = 0
+    for vi, spec in enumerate(voices):
+        name, wpm = _voice(spec)
+        stt = PocketsphinxStt(box_ids=box_ids)
+        exact = 0
+        misses: list[dict[str, str | None]] = []
+        decode_s: list[float] = []
+        with TtsWorker(TtsConfig(voice=name, rate_wpm=wpm)) as tts:
+            for i, text in enumerate(phrases):
+                wav = tts.synthesize(text, workdir / f"v{vi}_phrase{i:03d}.wav")
+                x, rate = read_wav(wav)
+                tr = stt.transcribe(x, rate)
+                decode_s.append(tr.decode_s)
+                if tr.text == text:
+                    exact += 1
+                else:
+                    misses.append({"said": text, "heard": tr.text})
+                done += 1
+                if progress is not None:
+                    progress(done)
+            if vi == 0:
+                rejected = _junk_rejected(stt, tts, workdir)
+        per_voice[spec] = {
+            "phrases": len(phrases),
+            "exact": exact,
+            "exact_rate": round(exact / len(phrases), 4),
+            "misses": misses,
+            "decode_s": {
+                "median": round(statistics.median(decode_s), 3),
+                "p95": round(_pct(decode_s, 0.95), 3),
+            },
+        }
+    total = sum(v["exact"] for v in per_voice.values())
+    n = len(phrases) * len(voices)
+    return {
+        "phrases": n,
+        "exact": total,
+        "exact_rate": round(total / n, 4) if n else 0.0,
+        "voices": per_voice,
+        "garbage_rejected": rejected,
+    }
+
+
+def _junk_rejected(stt: Any, tts: Any, workdir: Path) -> dict[str, bool]:
+    """Silence, noise, hum, long speech, out-of-vocabulary speech: never a motion intent."""
     import numpy as np
 
     from interaction.dialogue import ground
     from interaction.speech.audio import read_wav, write_wav
-    from interaction.speech.stt import PocketsphinxStt
-    from interaction.speech.tts import TtsWorker
     from interaction.types import MOTION_INTENTS
+    from sim.scene import Box, Scene
 
-    stt = PocketsphinxStt(box_ids=box_ids)
-    phrases = speech_phrases(box_ids)
-    exact = 0
-    misses: list[dict[str, str | None]] = []
-    decode_s: list[float] = []
-    rejected: dict[str, bool] = {}
-    with TtsWorker() as tts:
-        for i, text in enumerate(phrases):
-            wav = tts.synthesize(text, workdir / f"phrase{i:03d}.wav")
-            x, rate = read_wav(wav)
-            tr = stt.transcribe(x, rate)
-            decode_s.append(tr.decode_s)
-            if tr.text == text:
-                exact += 1
-            else:
-                misses.append({"said": text, "heard": tr.text})
-            if progress is not None:
-                progress(i + 1)
-        rng = np.random.default_rng(0)
-        rate = 16000
-        garbage = {
-            "silence": np.zeros(rate * 2),
-            "white noise": rng.normal(0, 0.1, rate * 2),
-            "hum": 0.2 * np.sin(2 * np.pi * 50 * np.arange(rate * 2) / rate),
-        }
-        long_wav = tts.synthesize("take box three. " * 12, workdir / "long.wav")
-        oov_wav = tts.synthesize("the weather is lovely in paris today", workdir / "oov.wav")
-        for name, sig in garbage.items():
-            write_wav(workdir / f"{name.replace(' ', '_')}.wav", sig, rate)
-        files = {name: workdir / f"{name.replace(' ', '_')}.wav" for name in garbage}
-        files["long speech"] = long_wav
-        files["out of vocabulary"] = oov_wav
-        from sim.scene import Box, Scene
-
-        scene = Scene(boxes=(Box(id=3, size=(0.2, 0.2, 0.2), position=(0.3, 0.1, 0.1)),))
-        for name, path in files.items():
-            x, r = read_wav(path)
-            tr = stt.transcribe(x, r)
-            intent = ground(scene, tr.text).intent if tr.text else Intent.UNKNOWN
-            rejected[name] = not tr.understood and intent not in MOTION_INTENTS
-    return {
-        "phrases": len(phrases),
-        "exact": exact,
-        "exact_rate": round(exact / len(phrases), 4),
-        "misses": misses,
-        "decode_s": {
-            "median": round(statistics.median(decode_s), 3),
-            "p95": round(_pct(decode_s, 0.95), 3),
-        },
-        "garbage_rejected": rejected,
+    rng = np.random.default_rng(0)
+    rate = 16000
+    garbage = {
+        "silence": np.zeros(rate * 2),
+        "white noise": rng.normal(0, 0.1, rate * 2),
+        "hum": 0.2 * np.sin(2 * np.pi * 50 * np.arange(rate * 2) / rate),
     }
+    files = {}
+    for name, sig in garbage.items():
+        files[name] = write_wav(workdir / f"{name.replace(' ', '_')}.wav", sig, rate)
+    files["long speech"] = tts.synthesize("take box three. " * 12, workdir / "long.wav")
+    files["out of vocabulary"] = tts.synthesize(
+        "the weather is lovely in paris today", workdir / "oov.wav"
+    )
+    scene = Scene(boxes=(Box(id=3, size=(0.2, 0.2, 0.2), position=(0.3, 0.1, 0.1)),))
+    rejected = {}
+    for name, path in files.items():
+        x, r = read_wav(path)
+        tr = stt.transcribe(x, r)
+        intent = ground(scene, tr.text).intent if tr.text else Intent.UNKNOWN
+        rejected[name] = not tr.understood and intent not in MOTION_INTENTS
+    return rejected

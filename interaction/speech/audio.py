@@ -20,6 +20,8 @@ TARGET_RATE_HZ = 16000
 SPEECH_DBFS = -40.0
 #: At least this much sound is needed to try decoding.
 MIN_SPEECH_S = 0.15
+#: RMS of the noise floor added before decoding (about -55 dBFS; 60 in int16 units).
+NOISE_FLOOR_RMS = 60 / 32768
 
 
 def read_wav(path: str | Path) -> tuple[npt.NDArray[np.float64], int]:
@@ -46,9 +48,26 @@ def read_wav(path: str | Path) -> tuple[npt.NDArray[np.float64], int]:
 def resample(
     x: npt.NDArray[np.float64], rate: int, target: int = TARGET_RATE_HZ
 ) -> npt.NDArray[np.float64]:
-    """Resample with a windowed-sinc low-pass (no aliasing) and linear interpolation."""
+    """Polyphase resampling (scipy ``resample_poly``, Kaiser-windowed low-pass).
+
+    The earlier windowed-sinc + linear interpolation smeared the 22.05 kHz espeak-ng
+    output; a rational polyphase filter is exact for 22050 -> 16000 (320/441).
+    """
     if rate == target or len(x) == 0:
         return x
+    from math import gcd
+
+    try:
+        from scipy.signal import resample_poly  # type: ignore[import-untyped, unused-ignore]
+    except ImportError:  # scipy is not a declared dependency of the project
+        return _resample_interp(x, rate, target)
+    g = gcd(int(rate), int(target))
+    out: npt.NDArray[np.float64] = resample_poly(x, target // g, int(rate) // g)
+    return out
+
+
+def _resample_interp(x: npt.NDArray[np.float64], rate: int, target: int) -> npt.NDArray[np.float64]:
+    """Fallback without scipy: windowed-sinc low-pass and linear interpolation."""
     if rate > target:
         fc = 0.5 * target / rate * 0.94
         n = np.arange(-32, 33)
@@ -57,6 +76,20 @@ def resample(
     m = int(len(x) * target / rate)
     t = np.arange(m) * (rate / target)
     out: npt.NDArray[np.float64] = np.interp(t, np.arange(len(x)), x)
+    return out
+
+
+def add_noise_floor(
+    x: npt.NDArray[np.float64], rms: float = NOISE_FLOOR_RMS, seed: int = 0
+) -> npt.NDArray[np.float64]:
+    """Add a faint Gaussian noise floor (seeded, so a decode is reproducible).
+
+    Synthetic audio has stretches of exact digital zeros; their log filter-bank
+    energies are extreme and wreck the recogniser's features and cepstral mean
+    (a microphone never gives zeros). The floor is far below the speech gate.
+    """
+    rng = np.random.default_rng(seed)
+    out: npt.NDArray[np.float64] = x + rng.normal(0.0, rms, len(x))
     return out
 
 

@@ -20,7 +20,13 @@ import numpy as np
 import numpy.typing as npt
 
 from interaction.errors import BackendMissing, InteractionConfigError, ModelMissing
-from interaction.speech.audio import TARGET_RATE_HZ, read_wav, resample, speech_seconds
+from interaction.speech.audio import (
+    TARGET_RATE_HZ,
+    add_noise_floor,
+    read_wav,
+    resample,
+    speech_seconds,
+)
 from sim.scene import COLORS
 
 NUMBER_WORDS = [
@@ -285,7 +291,8 @@ class PocketsphinxStt(_Gate):
         if gated is not None:
             return gated
         t0 = time.perf_counter()
-        pcm = (np.clip(resample(samples, rate), -1, 1) * 32767).astype("<i2")
+        x = add_noise_floor(resample(samples, rate))
+        pcm = (np.clip(x, -1, 1) * 32767).astype("<i2")
         d = self._decoder
         d.start_utt()
         # full_utt=False: with True, pocketsphinx 5 finds no final state on whole buffers.

@@ -58,6 +58,13 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
     es = targets.add_parser("speech", help="espeak-ng -> pocketsphinx round trip of the commands")
     es.add_argument("--boxes", type=int, default=12, help="box ids 1..N in the grammar")
+    es.add_argument(
+        "--voice",
+        action="append",
+        default=None,
+        help="espeak-ng voice VOICE or VOICE@WPM (repeatable; default: gmw/en-us@150 "
+        "and gmw/en-us+f3@170)",
+    )
     es.add_argument("--json", action="store_true", help="print one JSON object")
     es.set_defaults(func=run_eval_speech)
 
@@ -189,13 +196,16 @@ def run_eval_grounding(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def run_eval_speech(args: argparse.Namespace) -> dict[str, Any]:
-    from interaction.evaluate import evaluate_speech, speech_phrases
+    from interaction.evaluate import SPEECH_VOICES, evaluate_speech, speech_phrases
 
     ids = list(range(1, args.boxes + 1))
-    bar = _progress(len(speech_phrases(ids)), "speech", enabled=True)
+    voices = tuple(args.voice) if args.voice else SPEECH_VOICES
+    bar = _progress(len(speech_phrases(ids)) * len(voices), "speech", enabled=True)
     try:
         with tempfile.TemporaryDirectory(prefix="shelfmate-speech-") as d:
-            result = evaluate_speech(ids, workdir=Path(d), progress=bar.update_to if bar else None)
+            result = evaluate_speech(
+                ids, workdir=Path(d), voices=voices, progress=bar.update_to if bar else None
+            )
     except InteractionError as e:
         raise _wrap(e) from e
     finally:
@@ -205,8 +215,10 @@ def run_eval_speech(args: argparse.Namespace) -> dict[str, Any]:
         print(
             f"round trip: {result['exact']}/{result['phrases']} = {result['exact_rate']:.1%} exact"
         )
-        for m in result["misses"]:
-            print(f"  said {m['said']!r}, heard {m['heard']!r}")
+        for voice, v in result["voices"].items():
+            print(f"  {voice}: {v['exact']}/{v['phrases']} = {v['exact_rate']:.1%}")
+            for m in v["misses"]:
+                print(f"    said {m['said']!r}, heard {m['heard']!r}")
         print(f"garbage rejected: {result['garbage_rejected']}")
     return result
 

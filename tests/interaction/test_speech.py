@@ -90,3 +90,20 @@ def test_write_then_read_wav_round_trips(tmp_path: Path) -> None:
     y, rate = read_wav(write_wav(tmp_path / "s.wav", x, 16000))
     assert rate == 16000
     assert np.allclose(x, y, atol=1e-4)
+
+
+def test_resampling_22050_to_16000_keeps_a_tone() -> None:
+    from interaction.speech.audio import resample
+
+    t = np.arange(22050) / 22050
+    y = resample(0.5 * np.sin(2 * np.pi * 1000 * t), 22050)
+    assert len(y) == 16000
+    spectrum = np.abs(np.fft.rfft(y[1000:-1000] * np.hanning(14000)))
+    assert abs(np.argmax(spectrum) * 16000 / 14000 - 1000) < 5
+    assert abs(np.sqrt(np.mean(y[1000:-1000] ** 2)) - 0.5 / np.sqrt(2)) < 0.01
+
+
+def test_the_noise_floor_stays_below_the_speech_gate() -> None:
+    from interaction.speech.audio import add_noise_floor, speech_seconds
+
+    assert speech_seconds(add_noise_floor(np.zeros(32000)), 16000) == 0.0
