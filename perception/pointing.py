@@ -28,6 +28,8 @@ from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
+from scipy.optimize import least_squares  # type: ignore[import-untyped]
+from sklearn.cluster import DBSCAN
 
 from perception.errors import ConfigError
 from perception.geometry import FloatArray
@@ -134,8 +136,6 @@ def arm_cloud(
     points: FloatArray, mask: npt.NDArray[np.bool_], config: PointingConfig
 ) -> FloatArray:
     """Arm points (N, 3): the mask's valid points, subsampled, largest DBSCAN cluster."""
-    from sklearn.cluster import DBSCAN
-
     pts = points[mask]
     pts = pts[np.isfinite(pts).all(axis=1)]
     if len(pts) > config.max_points:
@@ -230,8 +230,6 @@ def fit_arm_axis(
     Returns:
         A point on the axis and the unit direction (pointing into the shelf).
     """
-    from scipy.optimize import least_squares  # type: ignore[import-untyped]
-
     along = (cloud - centroid) @ axis
     pts = cloud[along >= along.max() - tip_length_m]
     if len(pts) < 30:

@@ -34,6 +34,11 @@ class TrainConfig:
     seed: int = 0
     patience: int = 100
     close_mosaic: int = 5
+    lr0: float = 0.01
+    warmup_epochs: float = 3.0
+    #: Start from these weights (a second stage) instead of the model yaml.
+    init_weights: Path | None = None
+    run_name: str = "seg"
 
     def __post_init__(self) -> None:
         if self.epochs < 1:
@@ -42,6 +47,10 @@ class TrainConfig:
             raise ValueError(f"TrainConfig.imgsz must be a multiple of 32 >= 32, got {self.imgsz}")
         if self.batch < 1 or self.workers < 0:
             raise ValueError("TrainConfig.batch must be >= 1 and workers >= 0")
+        if not (self.lr0 > 0 and self.warmup_epochs >= 0):
+            raise ValueError("TrainConfig.lr0 must be > 0 and warmup_epochs >= 0")
+        if self.init_weights is not None and not Path(self.init_weights).is_file():
+            raise ValueError(f"TrainConfig.init_weights {self.init_weights} does not exist")
 
 
 def offline_ultralytics() -> Any:
@@ -75,7 +84,8 @@ def train_segmenter(
         yaml_path = write_dataset(work_dir / "data", data, progress)
     t_data = time.monotonic() - t0
     ul = offline_ultralytics()
-    model = ul.YOLO("yolo11n-seg.yaml")
+    init = train.init_weights
+    model = ul.YOLO(str(Path(init).resolve()) if init else "yolo11n-seg.yaml")
     results = model.train(
         data=str(yaml_path),
         epochs=train.epochs,
@@ -85,17 +95,19 @@ def train_segmenter(
         device="cpu",
         amp=False,
         plots=False,
-        pretrained=False,
+        pretrained=init is not None,
+        lr0=train.lr0,
+        warmup_epochs=train.warmup_epochs,
         seed=train.seed,
         deterministic=True,
         patience=train.patience,
         close_mosaic=train.close_mosaic,
         project=str((work_dir / "runs").resolve()),
-        name="seg",
+        name=train.run_name,
         exist_ok=True,
         verbose=False,
     )
-    best = work_dir / "runs" / "seg" / "weights" / "best.pt"
+    best = work_dir / "runs" / train.run_name / "weights" / "best.pt"
     if not best.exists():
         raise TrainingError(f"training finished without {best}")
     weights_out.parent.mkdir(parents=True, exist_ok=True)
@@ -103,9 +115,10 @@ def train_segmenter(
     metrics = {k: float(v) for k, v in getattr(results, "results_dict", {}).items()}
     meta: dict[str, Any] = {
         "model": "yolo11n-seg (from yolo11n-seg.yaml, no pretrained weights)",
+        "init_weights": str(init) if init else None,
         "classes": ["box", "arm"],
         "dataset": asdict(data),
-        "train": asdict(train),
+        "train": {k: str(v) if isinstance(v, Path) else v for k, v in asdict(train).items()},
         "val_metrics": metrics,
         "render_s": round(t_data, 1),
         "total_s": round(time.monotonic() - t0, 1),

@@ -18,6 +18,10 @@ def register(sub: SubParsers) -> None:
     t.add_argument("--imgsz", type=int, default=320, help="training image size (default 320)")
     t.add_argument("--batch", type=int, default=16)
     t.add_argument("--workers", type=int, default=2)
+    t.add_argument("--init-weights", default=None, help="second stage: start from these weights")
+    t.add_argument("--lr0", type=float, default=0.01, help="initial learning rate")
+    t.add_argument("--warmup-epochs", type=float, default=3.0)
+    t.add_argument("--run-name", default="seg", help="ultralytics run name under the work dir")
     t.add_argument("--work-dir", default="out/train-segmenter", help="dataset and runs go here")
     t.add_argument("--out", default=None, help="weights file (default: the package's weights)")
     t.add_argument("--json", action="store_true", help="print one JSON object")
@@ -56,7 +60,14 @@ def run_train(args: argparse.Namespace) -> dict[str, Any]:
 
     data = DatasetConfig(images=args.images)
     train = TrainConfig(
-        epochs=args.epochs, imgsz=args.imgsz, batch=args.batch, workers=args.workers
+        epochs=args.epochs,
+        imgsz=args.imgsz,
+        batch=args.batch,
+        workers=args.workers,
+        lr0=args.lr0,
+        warmup_epochs=args.warmup_epochs,
+        init_weights=Path(args.init_weights) if args.init_weights else None,
+        run_name=args.run_name,
     )
     out = Path(args.out) if args.out else DEFAULT_WEIGHTS
     bar = _Bar(args.images, "rendering") if sys.stderr.isatty() else None
