@@ -240,7 +240,10 @@ def fit_arm_axis(
     view /= max(float(np.linalg.norm(view)), 1e-9)
     e1 = view
     e2 = np.cross(axis, e1)
-    r0 = 0.04
+    # The radius from the silhouette's width across (the visible half-cylinder spans
+    # two radii sideways); fitting it too lets a short piece take a wide, tilted cylinder.
+    across = (pts - c0) @ e2
+    r0 = float(np.clip(0.5 * (np.percentile(across, 97) - np.percentile(across, 3)), 0.02, 0.07))
     start = c0 + view * r0
 
     def model(q: FloatArray) -> tuple[FloatArray, FloatArray]:
@@ -251,11 +254,16 @@ def fit_arm_axis(
         c, d = model(q)
         rel = pts - c
         perp = rel - (rel @ d)[:, None] * d[None, :]
-        return np.asarray(np.linalg.norm(perp, axis=1) - q[4], dtype=np.float64)
+        return np.asarray(np.linalg.norm(perp, axis=1) - r0, dtype=np.float64)
 
-    sol = least_squares(residual, np.array([0.0, 0.0, 0.0, 0.0, r0]), method="lm")
+    sol = least_squares(
+        residual,
+        np.zeros(4),
+        bounds=([-0.05, -0.05, -0.5, -0.5], [0.05, 0.05, 0.5, 0.5]),
+        method="trf",
+    )
     c, d = model(sol.x)
-    if not (0.01 < sol.x[4] < 0.1) or d @ axis < 0.8:
+    if d @ axis < 0.8:
         return start, axis  # the fit wandered off: keep PCA moved by a typical radius
     return c, d if d[1] >= 0 else -d
 
