@@ -58,7 +58,8 @@ class Brg:
 def measure(scene: Scene, config: BrgConfig) -> Brg:
     """Simulate the BRG and cut knock-on edges that close cycles."""
     result = compute_brg(scene, config)
-    graph, cut = break_knock_on_cycles(build_graph(result.dependencies), result.onset_s)
+    heights = {b.id: b.position[2] for b in scene.boxes}
+    graph, cut = break_knock_on_cycles(build_graph(result.dependencies), result.onset_s, heights)
     return Brg(result, graph, tuple(cut))
 
 

@@ -9,10 +9,11 @@ from typing import Any
 
 from tqdm import tqdm
 
-from plan.graph import clearing_order, top_first
+from plan.graph import PlanError, clearing_order, top_first
 from plan.pipeline import PlanConfig, measure, plan_clearing
 from sim.brg import BrgConfig, compute_brg
 from sim.generator import generate_scene
+from sim.scene import SceneError
 from sim.twin import Twin
 
 COLLAPSE_SIZES = (5, 10, 15, 20, 25)
@@ -74,8 +75,11 @@ def _execute_one(job: tuple[int, str]) -> dict[str, Any]:
     n = COLLAPSE_SIZES[seed % len(COLLAPSE_SIZES)]
     scene = generate_scene(seed, n)
     cfg = replace(BrgConfig(), workers=1)
-    brg = measure(scene, cfg)
-    order = clearing_order(brg.graph, top_first(scene))
+    try:
+        brg = measure(scene, cfg)
+        order = clearing_order(brg.graph, top_first(scene))
+    except (PlanError, SceneError) as e:  # no plan: nothing is executed, and it is reported
+        return {"seed": seed, "boxes": n, "removals": 0, "incidents": [], "no_plan": str(e)}
     incidents = []
     with Twin(scene, cfg.twin) as truth:
         for step, box in enumerate(order):
@@ -111,8 +115,14 @@ def bench_collapses(
         ):
             results.append(r)
     bad = [r for r in results if r["incidents"]]
+    no_plan = [
+        {"seed": r["seed"], "boxes": r["boxes"], "why": r["no_plan"]}
+        for r in results
+        if "no_plan" in r
+    ]
     return {
         "stacks": stacks,
+        "no_plan": no_plan,
         "removal": removal,
         "removals": sum(r["removals"] for r in results),
         "collapses": sum(len(i["moved"]) for r in bad for i in r["incidents"]),

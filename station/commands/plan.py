@@ -81,7 +81,7 @@ def run_bench_plan(args: argparse.Namespace) -> dict[str, Any]:
     from station.bench import bench_plan
 
     sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
-    result = bench_plan(sizes, args.seeds, naive=not args.no_naive, progress=not args.json)
+    result = bench_plan(sizes, args.seeds, naive=not args.no_naive, progress=True)
     if not args.json:
         for row in result["stacks"]:
             print(_bench_line(row))
@@ -97,12 +97,13 @@ def run_bench_collapses(args: argparse.Namespace) -> dict[str, Any]:
         first_seed=args.first_seed,
         removal=args.removal,
         workers=args.workers,
-        progress=not args.json,
+        progress=True,
     )
     if not args.json:
         print(
             f"{result['stacks']} stacks, {result['removals']} removals ({args.removal}): "
-            f"{result['collapses']} collapses in {result['stacks_with_collapse']} stacks"
+            f"{result['collapses']} collapses in {result['stacks_with_collapse']} stacks, "
+            f"{len(result['no_plan'])} stacks without a plan"
         )
     return result
 
