@@ -90,3 +90,11 @@ def test_paper_support_candidates_rank_by_support_count_in_the_related_set() -> 
 def test_paper_allocation_gives_boxes_without_dependencies_to_the_robot() -> None:
     alloc = paper_allocation(build_graph(DEPS), [3, 2, 5, 1, 4])
     assert alloc == {1: "robot", 4: "robot", 2: "human", 3: "human", 5: "human"}
+
+
+def test_an_edge_from_a_box_above_is_a_knock_on_even_when_it_came_fast() -> None:
+    # 1 carries 2 (direct); removing 2 made 1 jolt at once (a neighbour's collapse hit it).
+    g = build_graph({1: (2,), 2: (1,)})
+    h, cut = break_knock_on_cycles(g, {(1, 2): 0.03, (2, 1): 0.05}, {1: 0.1, 2: 0.3})
+    assert cut == [(2, 1)]
+    assert list(h.edges) == [(1, 2)]
