@@ -286,15 +286,17 @@ def _depth(
     shelf: Shelf,
     c: FeatureConfig,
 ) -> tuple[float, str]:
+    # A known parcel size beats a measured top or side face: those faces are seen at
+    # grazing angles, often cut short by a neighbour, and come out short.
+    if c.depth_prior == "catalog" and c.catalog:
+        best = min(c.catalog, key=lambda s: abs(s[0] - width) + abs(s[2] - height))
+        if abs(best[0] - width) <= c.catalog_tol_m and abs(best[2] - height) <= c.catalog_tol_m:
+            return best[1], "catalog"
     seen = [(d, k) for d, k in ((top_d, "top"), (side_d, "side")) if d is not None]
     seen = [(d, k) for d, k in seen if 0.08 <= d <= shelf.depth + 0.06]
     if seen:
         d, k = max(seen)
         return d, k
-    if c.depth_prior == "catalog" and c.catalog:
-        best = min(c.catalog, key=lambda s: abs(s[0] - width) + abs(s[2] - height))
-        if abs(best[0] - width) <= c.catalog_tol_m and abs(best[2] - height) <= c.catalog_tol_m:
-            return best[1], "catalog"
     return shelf.depth, "shelf"
 
 

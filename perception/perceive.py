@@ -16,6 +16,7 @@ import time
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+import cv2
 import numpy as np
 from scipy.optimize import linear_sum_assignment  # type: ignore[import-untyped]
 
@@ -134,18 +135,20 @@ class Perceiver:
         box_dets = sorted((d for d in kept if d.cls == "box"), key=lambda d: -d.score)
         arms = [d for d in kept if d.cls == "arm"]
         arm = max(arms, key=lambda d: d.area_px) if arms else None
+        box_dets = _mask_nms(box_dets)
+        masks = exclusive_masks([d.mask for d in box_dets])
         claimed = np.zeros(frame.depth_m.shape, dtype=np.int32)
-        for d in box_dets:
-            claimed += d.mask
+        for mk in masks:
+            claimed += mk
         if arm is not None:
             claimed += arm.mask.astype(np.int32) * 1000
         measured: list[tuple[FaceMeasurement, float]] = []
-        for d in box_dets:
+        for d, mk in zip(box_dets, masks, strict=True):
             m = measure_box(
                 frame,
                 points=points,
                 lab=lab,
-                mask=d.mask,
+                mask=mk,
                 claimed=claimed,
                 shelf=shelf,
                 config=cfg.features,
@@ -204,6 +207,45 @@ class Perceiver:
             config=self.config.pointing,
             method=method,
         )
+
+
+def _mask_nms(dets: list[Detection], max_covered: float = 0.5) -> list[Detection]:
+    """Drop a detection (highest score first) whose mask lies mostly inside kept masks."""
+    if len(dets) < 2:
+        return dets
+    taken = np.zeros(dets[0].mask.shape, dtype=bool)
+    kept = []
+    for d in dets:
+        area = d.area_px
+        if area and (d.mask & taken).sum() > max_covered * area:
+            continue
+        kept.append(d)
+        taken |= d.mask
+    return kept
+
+
+def exclusive_masks(masks: list[np.ndarray]) -> list[np.ndarray]:
+    """Masks without overlaps: a pixel several masks hold goes to the one it lies deepest in.
+
+    YOLO masks of stacked boxes overlap by a few pixels, and both boxes' faces lie in one
+    plane there, so without this each box would grow by the overlap.
+    """
+    if len(masks) < 2:
+        return list(masks)
+    shape = masks[0].shape
+    best = np.zeros(shape, dtype=np.float32)
+    owner = np.full(shape, -1, dtype=np.int32)
+    for i, m in enumerate(masks):
+        ys, xs = np.nonzero(m)
+        if ys.size == 0:
+            continue
+        sl = (slice(ys.min(), ys.max() + 1), slice(xs.min(), xs.max() + 1))
+        crop = np.pad(m[sl].astype(np.uint8), 1)
+        dist = cv2.distanceTransform(crop, cv2.DIST_L2, 3)[1:-1, 1:-1]
+        win = dist > best[sl]
+        best[sl] = np.where(win, dist, best[sl])
+        owner[sl] = np.where(win, i, owner[sl])
+    return [m & (owner == i) for i, m in enumerate(masks)]
 
 
 def _same_face(a: FaceMeasurement, b: FaceMeasurement) -> bool:

@@ -67,7 +67,7 @@ class YoloConfig:
 
     weights: Path = DEFAULT_WEIGHTS
     imgsz: int = 320
-    conf: float = 0.05  # low: mask AP needs the tail; perception keeps >= min_score
+    conf: float = 0.25  # mask AP sees these; the scene keeps those >= min_score
     iou: float = 0.6
     threads: int = 2
 
