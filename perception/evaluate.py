@@ -14,7 +14,7 @@ from __future__ import annotations
 import math
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -24,9 +24,7 @@ from scipy.optimize import linear_sum_assignment  # type: ignore[import-untyped]
 from hal.factory import DeviceSpec, RigConfig, create_rig
 from hal.sim.camera import ARM_SEGMENT, SimCamera
 from perception.dataset import TRAIN_FIRST_SEED
-from perception.geometry import shelf_points
 from perception.perceive import Perceiver, PerceptionConfig
-from perception.pointing import point_target
 from perception.segment import Detection
 from sim.generator import generate_scene
 from sim.scene import Scene
@@ -240,27 +238,15 @@ def evaluate(  # noqa: PLR0915 - one measurement loop, read top to bottom
                     acc = accs[name]
                     res = results[name]
                     matched = dict(_match_boxes(res.scene, truth_scene))
-                    t0 = time.perf_counter()
-                    dets = perceiver.segmenter.segment(frame2)
-                    arms = [
-                        d for d in dets if d.cls == "arm" and d.score >= perceiver.config.min_score
-                    ]
-                    arm = max(arms, key=lambda d: d.area_px).mask if arms else None
-                    t1 = time.perf_counter()
-                    pts = shelf_points(frame2)
-                    cam_m = np.asarray(frame2.T_shelf_cam)[:3, 3]
+                    res2 = perceiver.perceive(frame2, previous=res.scene)
+                    # The boxes come from the frame before the person pointed (the arm
+                    # hides some); the arm from this one. Timed: the pointing step only.
+                    pointed = replace(res2, scene=res.scene)
                     for method in ("fingertip", "ray"):
-                        t2 = time.perf_counter()
-                        r = point_target(
-                            pts,
-                            arm,
-                            scene=res.scene,
-                            camera_m=cam_m,
-                            config=perceiver.config.pointing,
-                            method=method,
-                        )
+                        t0 = time.perf_counter()
+                        r = perceiver.point(frame2, pointed, method)
                         if method == "ray":
-                            acc.pointing_ms.append((time.perf_counter() - t2 + t1 - t0) * 1e3)
+                            acc.pointing_ms.append((time.perf_counter() - t0) * 1e3)
                         if not visible:
                             continue
                         if not r.pointing:

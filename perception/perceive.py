@@ -25,7 +25,13 @@ from perception.errors import ConfigError
 from perception.features import FaceMeasurement, FeatureConfig, _depth, lab_image, measure_box
 from perception.geometry import check_frame, shelf_points
 from perception.pointing import PointingConfig, PointingMethod, PointingResult, point_target
-from perception.segment import Detection, Segmenter, SegmenterConfig, make_segmenter
+from perception.segment import (
+    Detection,
+    GeometricSegmenter,
+    Segmenter,
+    SegmenterConfig,
+    make_segmenter,
+)
 from sim.check import Issue, check_settled
 from sim.repair import Repair, repair_scene
 from sim.scene import BOUNDS_TOL_M, Box, Scene, Shelf
@@ -45,6 +51,9 @@ class PerceptionConfig:
     match_radius_m: float = 0.08
     repair: bool = True
     min_score: float = 0.4
+    #: When the segmenter sees no arm, look for one in depth (nothing else stands
+    #: between the camera and the shelf): the geometric segmenter as a cross-check.
+    arm_from_depth: bool = True
 
     def __post_init__(self) -> None:
         if not 0 <= self.min_score < 1:
@@ -110,6 +119,7 @@ class Perceiver:
     def __init__(self, config: PerceptionConfig | None = None, segmenter: Segmenter | None = None):
         self.config = config or PerceptionConfig()
         self.segmenter = segmenter or make_segmenter(self.config.segmenter, self.config.shelf)
+        self._depth_arm = GeometricSegmenter(self.config.segmenter.geometric, self.config.shelf)
 
     def perceive(self, frame: Frame, previous: Scene | None = None) -> Perception:
         """The scene in this frame; ids follow ``previous`` where boxes match by position."""
@@ -135,6 +145,8 @@ class Perceiver:
         box_dets = sorted((d for d in kept if d.cls == "box"), key=lambda d: -d.score)
         arms = [d for d in kept if d.cls == "arm"]
         arm = max(arms, key=lambda d: d.area_px) if arms else None
+        if arm is None and cfg.arm_from_depth:
+            arm = self._depth_arm.detect_arm(frame, points)
         box_dets = _mask_nms(box_dets)
         masks = exclusive_masks([d.mask for d in box_dets])
         claimed = np.zeros(frame.depth_m.shape, dtype=np.int32)

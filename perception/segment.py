@@ -344,6 +344,13 @@ class GeometricSegmenter:
             *self._split_rows(bottom, x, y, core),
         ]
 
+    def detect_arm(
+        self, frame: Frame, points: npt.NDArray[np.float64] | None = None
+    ) -> Detection | None:
+        """The arm from depth alone: the largest blob well in front of the shelf, or None."""
+        P = shelf_points(frame) if points is None else points
+        return self._arm(P[..., 0], P[..., 1], P[..., 2], np.isfinite(P[..., 1]))
+
     def _arm(
         self,
         x: npt.NDArray[np.float64],
