@@ -23,7 +23,7 @@ from scipy import ndimage  # type: ignore[import-untyped]
 
 from hal.types import Frame
 from perception.errors import ConfigError
-from perception.geometry import FloatArray, pixel_rays
+from perception.geometry import FloatArray, mask_bbox, pixel_rays
 from sim.generator import OTHER_SIZES, PAPER_SIZES
 from sim.scene import COLORS, Shelf
 
@@ -157,12 +157,14 @@ def measure_box(  # noqa: PLR0915 - one measurement, read top to bottom
             the arm; the face may not grow into pixels other masks hold.
     """
     c = config
-    ys_, xs_ = np.nonzero(mask)
-    if ys_.size < c.min_face_px:
+    bb = mask_bbox(mask)
+    if bb is None:
         return None
-    y0, y1 = max(0, ys_.min() - 4), min(mask.shape[0], ys_.max() + 5)
-    x0, x1 = max(0, xs_.min() - 4), min(mask.shape[1], xs_.max() + 5)
+    y0, y1 = max(0, bb[0] - 4), min(mask.shape[0], bb[1] + 4)
+    x0, x1 = max(0, bb[2] - 4), min(mask.shape[1], bb[3] + 4)
     m = mask[y0:y1, x0:x1]
+    if int(m.sum()) < c.min_face_px:
+        return None
     others = (claimed[y0:y1, x0:x1] - m) > 0
     P = points[y0:y1, x0:x1]
     valid = np.isfinite(P[..., 1])

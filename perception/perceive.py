@@ -23,7 +23,7 @@ from scipy.optimize import linear_sum_assignment  # type: ignore[import-untyped]
 from hal.types import Frame
 from perception.errors import ConfigError
 from perception.features import FaceMeasurement, FeatureConfig, _depth, lab_image, measure_box
-from perception.geometry import check_frame, shelf_points
+from perception.geometry import check_frame, mask_bbox, shelf_points
 from perception.pointing import PointingConfig, PointingMethod, PointingResult, point_target
 from perception.segment import (
     Detection,
@@ -248,10 +248,10 @@ def exclusive_masks(masks: list[np.ndarray]) -> list[np.ndarray]:
     best = np.zeros(shape, dtype=np.float32)
     owner = np.full(shape, -1, dtype=np.int32)
     for i, m in enumerate(masks):
-        ys, xs = np.nonzero(m)
-        if ys.size == 0:
+        bb = mask_bbox(m)
+        if bb is None:
             continue
-        sl = (slice(ys.min(), ys.max() + 1), slice(xs.min(), xs.max() + 1))
+        sl = (slice(bb[0], bb[1]), slice(bb[2], bb[3]))
         crop = np.pad(m[sl].astype(np.uint8), 1)
         dist = cv2.distanceTransform(crop, cv2.DIST_L2, 3)[1:-1, 1:-1]
         win = dist > best[sl]
