@@ -51,11 +51,17 @@ class PerceptionConfig:
     match_radius_m: float = 0.08
     repair: bool = True
     min_score: float = 0.4
-    #: When the segmenter sees no arm, look for one in depth (nothing else stands
-    #: between the camera and the shelf): the geometric segmenter as a cross-check.
-    arm_from_depth: bool = True
+    #: Where the arm mask comes from: "segmenter", "depth" (the geometric segmenter's
+    #: blob in front of the shelf: nothing else stands between camera and shelf), or
+    #: "auto" (the segmenter's, else depth).
+    arm_source: str = "auto"
 
     def __post_init__(self) -> None:
+        if self.arm_source not in ("auto", "segmenter", "depth"):
+            raise ConfigError(
+                f"PerceptionConfig.arm_source {self.arm_source!r} is unknown "
+                "(allowed: auto, segmenter, depth)"
+            )
         if not 0 <= self.min_score < 1:
             raise ConfigError(
                 f"PerceptionConfig.min_score must be within [0, 1), got {self.min_score}"
@@ -145,7 +151,7 @@ class Perceiver:
         box_dets = sorted((d for d in kept if d.cls == "box"), key=lambda d: -d.score)
         arms = [d for d in kept if d.cls == "arm"]
         arm = max(arms, key=lambda d: d.area_px) if arms else None
-        if arm is None and cfg.arm_from_depth:
+        if cfg.arm_source == "depth" or (arm is None and cfg.arm_source == "auto"):
             arm = self._depth_arm.detect_arm(frame, points)
         box_dets = _mask_nms(box_dets)
         masks = exclusive_masks([d.mask for d in box_dets])
