@@ -138,10 +138,7 @@ DIRECT_ONSET_S = 0.10
 
 
 def break_knock_on_cycles(
-    g: nx.DiGraph,
-    onset_s: Mapping[tuple[int, int], float],
-    height_m: Mapping[int, float] | None = None,
-    direct_s: float = DIRECT_ONSET_S,
+    g: nx.DiGraph, onset_s: Mapping[tuple[int, int], float], direct_s: float = DIRECT_ONSET_S
 ) -> tuple[nx.DiGraph, list[tuple[int, int]]]:
     """Remove knock-on edges that close a cycle; returns the planning graph and what was cut.
 
@@ -149,18 +146,12 @@ def break_knock_on_cycles(
     by the collapse it causes (a falling stack hitting the next one), and two such
     knock-ons can make two stacks "depend" on each other. In a safe sequence no
     collapse happens (a box's dependants go first), so a knock-on edge carries no
-    support. An edge is a knock-on when its supporter stands higher than its
-    dependant (centre more than 1 cm above: a box is not held up from above), or
-    when the dependant started to move later than ``direct_s`` (it was hit). In
-    each cycle the most knock-on-like edge is cut (highest supporter, then latest
-    onset); a cycle of direct supports at one height (boxes leaning on each other)
-    is kept and :func:`kahn_order` reports it.
+    support. In each cycle the edge whose dependant started moving latest is cut,
+    if that was later than ``direct_s`` (it was hit, it did not lose its support).
+    A cycle of direct dependencies is kept and :func:`kahn_order` reports it: boxes
+    leaning on each other, or a top box that is the counterweight keeping the stack
+    under it in balance. Height is no guide: a box above can hold a box below.
     """
-    heights = height_m or {}
-
-    def above_m(e: tuple[int, int]) -> float:
-        return heights.get(e[0], 0.0) - heights.get(e[1], 0.0)
-
     h = g.copy()
     cut: list[tuple[int, int]] = []
     while True:
@@ -168,9 +159,8 @@ def break_knock_on_cycles(
             cycle = nx.find_cycle(h)
         except nx.NetworkXNoCycle:
             return h, cut
-        edges = [(u, v) for u, v, *_ in cycle]
-        d, b = max(edges, key=lambda e: (above_m(e) > 0.01, onset_s.get(e, 0.0), above_m(e), e))
-        if above_m((d, b)) <= 0.01 and onset_s.get((d, b), 0.0) <= direct_s:
+        d, b = max(((u, v) for u, v, *_ in cycle), key=lambda e: (onset_s.get(e, 0.0), e))
+        if onset_s.get((d, b), 0.0) <= direct_s:
             return h, cut
         h.remove_edge(d, b)
         cut.append((d, b))

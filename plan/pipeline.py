@@ -13,6 +13,7 @@ from typing import Any
 import networkx as nx
 
 from plan.graph import (
+    CycleError,
     break_knock_on_cycles,
     build_graph,
     clearing_order,
@@ -56,11 +57,42 @@ class Brg:
 
 
 def measure(scene: Scene, config: BrgConfig) -> Brg:
-    """Simulate the BRG and cut knock-on edges that close cycles."""
+    """Simulate the BRG, cut knock-on edges that close cycles, and check any cut in the twin.
+
+    A cut is a guess (an edge judged a knock-on by its late onset). When one was
+    made, the resulting clearing order is executed in the twin; every box that
+    moves there gets its edge back, and the order is planned again, until the
+    twin clears the shelf without a collapse. If putting the edges back closes a
+    cycle again, :func:`~plan.graph.clearing_order` reports it (a hold is needed).
+    """
     result = compute_brg(scene, config)
-    heights = {b.id: b.position[2] for b in scene.boxes}
-    graph, cut = break_knock_on_cycles(build_graph(result.dependencies), result.onset_s, heights)
+    measured = build_graph(result.dependencies)
+    graph, cut = break_knock_on_cycles(measured, result.onset_s)
+    for _ in range(len(cut)):
+        if not cut:
+            break
+        try:
+            order = clearing_order(graph, top_first(scene))
+        except CycleError:
+            break  # the edges put back close a cycle: the caller reports that a hold is needed
+        misses = _collapses_in_twin(scene, order, config)
+        if not misses:
+            break
+        graph.add_edges_from(misses)
+        cut = [e for e in cut if e not in set(misses)]
     return Brg(result, graph, tuple(cut))
+
+
+def _collapses_in_twin(scene: Scene, order: list[int], config: BrgConfig) -> list[tuple[int, int]]:
+    """Execute an order in a fresh twin; the (removed, moved) pairs of every collapse."""
+    misses: list[tuple[int, int]] = []
+    with Twin(scene, config.twin) as twin:
+        for box in order:
+            out = twin.execute(
+                box, extract=False, max_s=config.max_s, threshold_m=config.move_threshold_m
+            )
+            misses += [(box, m) for m in out.moved(config.move_threshold_m)]
+    return misses
 
 
 @dataclass(frozen=True)

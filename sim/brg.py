@@ -9,12 +9,13 @@ Modes (costs measured by ``shelfmate bench plan``; see docs/planning.md):
 - ``naive`` — the paper's method: for every box, a freshly built and settled
   twin, the box deleted, a full-length simulation (``naive_duration_s``).
 - ``fast`` (default) — same edges, less work: one settled twin whose state is
-  saved and restored; boxes that carry nothing (every box they touch lies below
-  them) are skipped; a simulation ends as soon as every remaining box is calm
-  or has fallen off the shelf; the boxes are split over worker processes.
+  saved and restored, resting boxes asleep; boxes that touch no other box are
+  skipped (not boxes that only rest on others: a top box can be the counterweight
+  that keeps the stack under it in balance); a simulation ends as soon as its
+  outcome is decided; the boxes are handed to two forked worker processes.
 - ``extract`` — the box is pulled straight out toward the front at the robot's
   speed with the suction cup's force limit, so friction can drag or topple
-  neighbours; only boxes that touch no other box are skipped.
+  neighbours.
 - ``robust`` — ``fast`` repeated on scenes perturbed in pose and friction;
   every edge gets the fraction of samples it appeared in, and edges seen in at
   least ``edge_probability`` of them are kept (a conservative graph).
@@ -193,11 +194,9 @@ def _one(twin: Twin, cfg: BrgConfig, extract: bool, box_id: int) -> Outcome:
 
 
 def _simulate_removals(twin: Twin, cfg: BrgConfig, *, extract: bool) -> tuple[Edges, int, float]:
-    contacts = twin.contacts
-    if extract:
-        todo = [i for i in twin.world.box_ids() if contacts[i]]
-    else:
-        todo = [i for i in twin.world.box_ids() if twin.carries_something(i, contacts)]
+    # Only a box that touches no other box can be skipped: removing even a box that
+    # merely rests on others can unbalance them (a top box can be a counterweight).
+    todo = [i for i in twin.world.box_ids() if twin.contacts[i]]
     results = _map(twin, cfg, extract, todo)
     edges: Edges = {}
     for box_id, out in results:

@@ -172,15 +172,6 @@ class Twin:
                     out[box_id].add(other)
         return out
 
-    def carries_something(self, box_id: int, contacts: dict[int, set[int]]) -> bool:
-        """Whether any touching box is not entirely below this one (it may rest or lean on it)."""
-        bottom = self.rest[box_id][2] - self.world.box_spec(box_id).size[2] / 2
-        for other in contacts[box_id]:
-            other_top = self.rest[other][2] + self.world.box_spec(other).size[2] / 2
-            if other_top > bottom + 0.003:
-                return True
-        return False
-
     def remove(
         self,
         box_id: int,

@@ -116,7 +116,8 @@ def test_naive_and_fast_agree_on_a_generated_stack() -> None:
     fast = compute_brg(scene, BrgConfig(mode="fast"))
     naive = compute_brg(scene, BrgConfig(mode="naive"))
     assert fast.edges() == naive.edges()
-    assert fast.simulations < naive.simulations  # boxes that carry nothing were skipped
+    # Early ends and no re-settling: far fewer simulated seconds (deterministic, not wall time).
+    assert fast.sim_seconds < naive.sim_seconds / 3
 
 
 def test_extraction_mode_finds_the_support_edges_too() -> None:

@@ -92,9 +92,10 @@ def test_paper_allocation_gives_boxes_without_dependencies_to_the_robot() -> Non
     assert alloc == {1: "robot", 4: "robot", 2: "human", 3: "human", 5: "human"}
 
 
-def test_an_edge_from_a_box_above_is_a_knock_on_even_when_it_came_fast() -> None:
-    # 1 carries 2 (direct); removing 2 made 1 jolt at once (a neighbour's collapse hit it).
+def test_a_counterweight_cycle_is_kept_a_box_above_can_hold_a_box_below() -> None:
+    # 2 rests on 1, and 1 only stays balanced under 2's weight: both move at once.
     g = build_graph({1: (2,), 2: (1,)})
-    h, cut = break_knock_on_cycles(g, {(1, 2): 0.03, (2, 1): 0.05}, {1: 0.1, 2: 0.3})
-    assert cut == [(2, 1)]
-    assert list(h.edges) == [(1, 2)]
+    h, cut = break_knock_on_cycles(g, {(1, 2): 0.03, (2, 1): 0.05})
+    assert cut == []
+    with pytest.raises(CycleError):
+        clearing_order(h, key)
