@@ -66,7 +66,7 @@ class YoloConfig:
     """YOLO segmenter settings: weights file, inference size and thresholds."""
 
     weights: Path = DEFAULT_WEIGHTS
-    imgsz: int = 320
+    imgsz: int = 320  # as trained; 416 gives finer masks but ~25 ms more (docs/perception.md)
     conf: float = 0.25  # mask AP sees these; the scene keeps those >= min_score
     iou: float = 0.6
     threads: int = 2
