@@ -19,7 +19,7 @@ from typing import Any
 
 import numpy as np
 import numpy.typing as npt
-from scipy.optimize import linear_sum_assignment  # type: ignore[import-untyped]
+from scipy.optimize import linear_sum_assignment
 
 from hal.factory import DeviceSpec, RigConfig, create_rig
 from hal.sim.camera import ARM_SEGMENT, SimCamera

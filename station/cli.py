@@ -17,6 +17,9 @@ from typing import Any
 
 import station.commands
 from hal.errors import HalError
+from interaction.errors import InteractionError
+from perception.errors import PerceptionError
+from plan.graph import PlanError
 from sim.scene import SceneError
 
 
@@ -40,7 +43,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     func: Callable[[argparse.Namespace], dict[str, Any]] = args.func
     try:
         result = func(args)
-    except (SceneError, HalError, ValueError, OSError, KeyError) as e:
+    except (
+        SceneError,
+        HalError,
+        PlanError,
+        PerceptionError,
+        InteractionError,
+        ValueError,
+        OSError,
+        KeyError,
+    ) as e:
         message = e.args[0] if isinstance(e, KeyError) and e.args else e
         print(f"shelfmate {args.command}: {message}", file=sys.stderr)
         return 2
