@@ -250,7 +250,7 @@ class Twin:
         delete: bool = False,
     ) -> Outcome:
         c = self.world.client
-        held = self._pin(hold, hold_force_n) if hold is not None else None
+        held = self.world.pin(hold, hold_force_n) if hold is not None else None
         pull_s, pull_steps = 0.0, 0
         try:
             if extract:
@@ -268,33 +268,12 @@ class Twin:
                 c.removeConstraint(held)
         return Outcome(out.displacement_m, out.sim_s + pull_s, out.steps + pull_steps, out.onset_s)
 
-    def _pin(self, box_id: int, force_n: float) -> int:
-        """A hand holding the box where it is, with a limited force."""
-        c = self.world.client
-        pose = self.world.pose(box_id)
-        cid = int(
-            c.createConstraint(
-                self.world.body_of(box_id),
-                -1,
-                -1,
-                -1,
-                pybullet.JOINT_FIXED,
-                (0, 0, 0),
-                (0, 0, 0),
-                pose.position_m,
-                childFrameOrientation=pose.quat_xyzw,
-            )
-        )
-        c.changeConstraint(cid, maxForce=force_n)
-        return cid
-
     def _pull(self, box_id: int, speed_mps: float, grip_force_n: float) -> tuple[float, int]:
         """Pull the box out toward the front by its depth plus 5 cm; returns (seconds, steps)."""
         c = self.world.client
         pose = self.world.pose(box_id)
         start = np.asarray(pose.position_m)
-        cid = self._pin(box_id, grip_force_n)
-        self.world.wake([box_id])
+        cid = self.world.pin(box_id, grip_force_n)
         dt = self.world.physics.time_step_s
         pull_m = self.world.box_spec(box_id).size[1] + 0.05
         steps = math.ceil(pull_m / speed_mps / dt)

@@ -253,6 +253,30 @@ class ShelfWorld:
             del self._boxes[box_id]
             self.wake(self.box_ids())
 
+    def pin(self, box_id: int, force_n: float) -> int:
+        """Hold a box where it is with a force-limited fixed constraint (a hand, a cup).
+
+        Returns the constraint id; ``client.removeConstraint`` lets go.
+        """
+        with self.lock:
+            pose = self.pose(box_id)
+            cid = int(
+                self.client.createConstraint(
+                    self.body_of(box_id),
+                    -1,
+                    -1,
+                    -1,
+                    pybullet.JOINT_FIXED,
+                    (0, 0, 0),
+                    (0, 0, 0),
+                    pose.position_m,
+                    childFrameOrientation=pose.quat_xyzw,
+                )
+            )
+            self.client.changeConstraint(cid, maxForce=force_n)
+            self.wake([box_id])  # a sleeping body ignores its constraint
+            return cid
+
     def wake(self, box_ids: list[int]) -> None:
         """Wake sleeping boxes (Bullet does not wake a box whose support vanished)."""
         with self.lock:

@@ -34,6 +34,8 @@ def bench_plan(
             slow = compute_brg(scene, replace(cfg.brg, mode="naive"))
             row["naive_s"] = round(slow.seconds, 3)
             row["speedup"] = round(slow.seconds / brg.result.seconds, 2)
+            row["fast_sim_s"] = round(brg.result.sim_seconds, 2)  # simulated seconds: no clock
+            row["naive_sim_s"] = round(slow.sim_seconds, 2)
             row["identical_edges"] = slow.edges() == brg.result.edges()
             row["edges_only_naive"] = sorted(slow.edges() - brg.result.edges())
             row["edges_only_fast"] = sorted(brg.result.edges() - slow.edges())

@@ -149,23 +149,7 @@ class SimOperator(Operator):
         self._task = None
 
     def _pin(self, box_id: int) -> None:
-        world = self.runtime.world
-        pose = world.pose(box_id)
-        self._hold_constraint = int(
-            world.client.createConstraint(
-                world.body_of(box_id),
-                -1,
-                -1,
-                -1,
-                pybullet.JOINT_FIXED,
-                (0, 0, 0),
-                parentFramePosition=(0, 0, 0),
-                childFramePosition=pose.position_m,
-                childFrameOrientation=pose.quat_xyzw,
-            )
-        )
-        world.client.changeConstraint(self._hold_constraint, maxForce=self.config.hold_force_n)
-        world.wake([box_id])
+        self._hold_constraint = self.runtime.world.pin(box_id, self.config.hold_force_n)
         self._holding = box_id
 
     def _let_go(self) -> None:

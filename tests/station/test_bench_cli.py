@@ -20,7 +20,7 @@ def test_bench_plan_compares_naive_and_fast_and_the_makespans() -> None:
     row = out["stacks"][0]
     assert row["boxes"] == 5
     assert row["identical_edges"] is True
-    assert row["naive_s"] > row["fast_s"]
+    assert row["naive_sim_s"] > row["fast_sim_s"]  # simulated seconds, not wall time
     assert row["makespan_s"] <= row["human_only_s"] <= row["robot_only_s"]
     assert out["summary"]["all_edges_identical"] is True
 
