@@ -116,12 +116,16 @@ class Operator(Device, abc.ABC):
     def state(self) -> OperatorState: ...
 
     @abc.abstractmethod
-    def extract(self, box_id: int) -> None:
-        """Ask the person to take a box off the shelf."""
+    def extract(self, box_id: int, *, at_m: tuple[float, float, float] | None = None) -> None:
+        """Ask the person to take a box off the shelf.
+
+        ``box_id`` is the system's id (what the kiosk shows); ``at_m`` the centre of
+        the box's front face as perceived, so the person can find the box meant.
+        """
 
     @abc.abstractmethod
-    def hold(self, box_id: int) -> None:
-        """Ask the person to hold a box in place."""
+    def hold(self, box_id: int, *, at_m: tuple[float, float, float] | None = None) -> None:
+        """Ask the person to hold a box in place (``at_m`` as for :meth:`extract`)."""
 
     @abc.abstractmethod
     def release_hold(self) -> None:
@@ -134,6 +138,10 @@ class Operator(Device, abc.ABC):
     @abc.abstractmethod
     def say(self, text: str) -> None:
         """The person says a sentence."""
+
+    @abc.abstractmethod
+    def tell(self, text: str) -> None:
+        """The robot says a sentence to the person (speech and the kiosk)."""
 
     @abc.abstractmethod
     def heard(self) -> list[Utterance]:

@@ -71,9 +71,10 @@ class OperatorTask:
     """A task given to the person: extract or hold a box."""
 
     kind: str  # "extract" | "hold"
-    box_id: int
+    box_id: int  # the id the system asked for
     start_s: float
     done_s: float
+    world_box: int | None = None  # the box the person actually handles (simulation only)
 
 
 @dataclass(frozen=True)
@@ -85,6 +86,7 @@ class OperatorState:
     holding: int | None
     pointing_at: int | None
     done: tuple[OperatorTask, ...] = ()
+    told: tuple[Utterance, ...] = ()
 
 
 @dataclass(frozen=True)

@@ -214,6 +214,37 @@ class Twin:
             grip_force_n=grip_force_n,
         )
 
+    def extract_holding(
+        self,
+        box_id: int,
+        hold: int,
+        *,
+        max_s: float,
+        threshold_m: float = 0.01,
+        speed_mps: float = 0.25,
+        grip_force_n: float = 300.0,
+        hold_force_n: float = 150.0,
+    ) -> tuple[Outcome, Outcome]:
+        """Pull ``box_id`` out while ``hold`` is held, then let go.
+
+        Returns the outcomes during the pull and after the hold is released; the
+        second one's displacements are from the start, and include the held box.
+        """
+        self.restore()
+        during = self._intervene(
+            box_id,
+            extract=True,
+            max_s=max_s,
+            threshold_m=threshold_m,
+            hold=hold,
+            speed_mps=speed_mps,
+            grip_force_n=grip_force_n,
+            hold_force_n=hold_force_n,
+        )
+        self.world.wake(self.world.box_ids())
+        after = self._run({box_id}, max_s, False, threshold_m)
+        return during, after
+
     def remove_for_good(self, box_id: int, *, duration_s: float) -> Outcome:
         """The paper's removal: delete the body and simulate a fixed ``duration_s``.
 

@@ -2,9 +2,17 @@
 
 Tasks take time on the clock (``extract_s``, ``hold_s``); an extraction removes
 the box from the world when it is done, a hold pins the box with a limited force
-(a hand, not a weld) until released. Pointing puts an arm in the camera's view:
-a straight arm from the shoulder toward the box's front face, stopping short of
-it. What the person says is queued for the system to hear.
+(a hand, not a weld) until released. A task names the system's box id and where
+the system saw the box (``at_m``); the person finds the box nearest that point,
+as a person looking at the highlighted box would. Pointing puts an arm in the
+camera's view: a straight arm from the shoulder toward the box's front face,
+stopping short of it. What the person says is queued for the system to hear.
+
+A :class:`PersonScript` makes the person act on their own (a scenario): say a
+request, point, answer what the robot asks after a reaction time, accept or
+refuse a proposed split of the work, or misbehave (take another box, never
+answer). The scripted person understands the robot's sentences by a few
+conventions (documented on :class:`PersonScript`), not by language understanding.
 """
 
 from __future__ import annotations
@@ -26,6 +34,44 @@ SLEEVE_RGBA = (0.20, 0.35, 0.55, 1.0)
 
 
 @dataclass(frozen=True, kw_only=True)
+class PersonScript:
+    """What the simulated person does unprompted, and how they answer.
+
+    The robot's sentences are read by convention: one that asks to ``point`` is
+    answered by pointing at ``target`` and saying ``pointing_reply``; any other
+    question about which box (``which`` / ``do you mean``) the same way; a
+    proposal (ending in ``OK?``) with ``accept`` ("yes", "no" or "silent").
+
+    Attributes:
+        request: what the person says at ``request_at_s`` ("" for nothing).
+        point_at_request: point at ``target`` while saying the request.
+        target: the ground-truth box the person means.
+        answer: "point" (answer which-box questions by pointing) or "silent".
+        accept: the answer to a proposed split of the work.
+        wrong_box: take a different box than asked, the first time asked.
+        reaction_s: time between hearing the robot and answering.
+    """
+
+    request: str = ""
+    request_at_s: float = 0.5
+    point_at_request: bool = False
+    target: int | None = None
+    answer: str = "point"
+    pointing_reply: str = "this one"
+    accept: str = "yes"
+    wrong_box: bool = False
+    reaction_s: float = 1.0
+
+    def __post_init__(self) -> None:
+        if self.answer not in ("point", "silent"):
+            raise ConfigError(f"answer must be point or silent, got {self.answer!r}")
+        if self.accept not in ("yes", "no", "silent"):
+            raise ConfigError(f"accept must be yes, no or silent, got {self.accept!r}")
+        if self.reaction_s < 0 or self.request_at_s < 0:
+            raise ConfigError("reaction_s and request_at_s must be >= 0")
+
+
+@dataclass(frozen=True, kw_only=True)
 class SimOperatorConfig:
     """Time model and body of the simulated person (seconds, metres, newtons)."""
 
@@ -35,6 +81,9 @@ class SimOperatorConfig:
     shoulder_height_m: float = 1.40
     stand_y_m: float = -0.60
     arm_length_m: float = 0.65
+    #: How far (m) from the system's ``at_m`` the person looks for the box meant.
+    find_radius_m: float = 0.15
+    script: PersonScript | None = None
     faults: FaultConfig = field(default_factory=FaultConfig)
 
     def __post_init__(self) -> None:
@@ -59,6 +108,13 @@ class SimOperator(Operator):
         self._pointing: int | None = None
         self._arm_bodies: list[int] = []
         self._heard: list[Utterance] = []
+        self._told: list[Utterance] = []
+        #: (time, action) the scripted person will do, earliest first.
+        self._agenda: list[tuple[float, str]] = []
+        self._misbehaved = False
+        script = config.script
+        if script is not None and script.request:
+            self._agenda.append((script.request_at_s, "request"))
 
     def _on_configure(self) -> None:
         self.runtime.add_hook(self._on_step)
@@ -82,13 +138,21 @@ class SimOperator(Operator):
                 holding=self._holding,
                 pointing_at=self._pointing,
                 done=tuple(self._done),
+                told=tuple(self._told),
             )
 
-    def extract(self, box_id: int) -> None:
-        self._start("extract", box_id, self.config.extract_s)
+    def extract(self, box_id: int, *, at_m: tuple[float, float, float] | None = None) -> None:
+        self._start("extract", box_id, self.config.extract_s, at_m)
 
-    def hold(self, box_id: int) -> None:
-        self._start("hold", box_id, self.config.hold_s)
+    def hold(self, box_id: int, *, at_m: tuple[float, float, float] | None = None) -> None:
+        self._start("hold", box_id, self.config.hold_s, at_m)
+
+    def tell(self, text: str) -> None:
+        with self._lock:
+            self._require_active("tell")
+            now = self.runtime.clock.now()
+            self._told.append(Utterance(now, text))
+            self._react(text, now)
 
     def release_hold(self) -> None:
         with self._lock:
@@ -118,7 +182,13 @@ class SimOperator(Operator):
             return out
 
     # --- internals ---------------------------------------------------------------
-    def _start(self, kind: str, box_id: int, duration_s: float) -> None:
+    def _start(
+        self,
+        kind: str,
+        box_id: int,
+        duration_s: float,
+        at_m: tuple[float, float, float] | None,
+    ) -> None:
         with self._lock:
             self._require_active(kind)
             self.runtime.sync()
@@ -126,27 +196,121 @@ class SimOperator(Operator):
                 raise TaskRefused(
                     f"operator: busy with {self._task.kind} of box {self._task.box_id}"
                 )
-            if box_id not in self.runtime.world.box_ids():
-                raise TaskRefused(f"operator: there is no box {box_id} on the shelf")
-            if kind == "hold" and self._holding is not None:
-                raise TaskRefused(f"operator: already holding box {self._holding}")
+            with self.runtime.lock:
+                world_box = self._find(box_id, at_m)
+                if kind == "hold" and self._holding is not None:
+                    raise TaskRefused(f"operator: already holding box {self._holding}")
+                script = self.config.script
+                if kind == "extract" and script is not None and script.wrong_box:
+                    world_box = self._misbehave(world_box)
             now = self.runtime.clock.now()
-            self._task = OperatorTask(kind, box_id, now, now + duration_s)
+            self._task = OperatorTask(kind, box_id, now, now + duration_s, world_box)
+
+    def _find(self, box_id: int, at_m: tuple[float, float, float] | None) -> int:
+        """The ground-truth box meant: nearest front face to ``at_m``, else the same id."""
+        world = self.runtime.world
+        if at_m is None:
+            if box_id not in world.box_ids():
+                raise TaskRefused(f"operator: there is no box {box_id} on the shelf")
+            return box_id
+        best, best_d = None, self.config.find_radius_m
+        for b in world.box_ids():
+            d = float(np.linalg.norm(self._face_centre(b) - np.asarray(at_m)))
+            if d < best_d:
+                best, best_d = b, d
+        if best is None:
+            p = tuple(round(v, 2) for v in at_m)
+            raise TaskRefused(f"operator: cannot see which box is meant at {p} (box {box_id})")
+        return best
+
+    def _face_centre(self, world_box: int) -> np.ndarray:
+        world = self.runtime.world
+        pos = np.asarray(world.pose(world_box).position_m)
+        return pos - np.array([0.0, world.box_spec(world_box).size[1] / 2, 0.0])
+
+    def _misbehave(self, meant: int) -> int:
+        """Once: take the nearest other box that nothing rests on."""
+        if self._misbehaved:
+            return meant
+        free = [b for b in self._free_boxes() if b not in (meant, self._holding)]
+        if not free:
+            return meant
+        self._misbehaved = True
+        here = self._face_centre(meant)
+        return min(free, key=lambda b: float(np.linalg.norm(self._face_centre(b) - here)))
+
+    def _free_boxes(self) -> list[int]:
+        """Boxes with no other box resting on them (from the world's poses)."""
+        world = self.runtime.world
+        aabbs = {b: world.client.getAABB(world.body_of(b)) for b in world.box_ids()}
+        free = []
+        for b, (lo, hi) in aabbs.items():
+            covered = any(
+                o != b
+                and olo[2] >= hi[2] - 0.02
+                and olo[2] <= hi[2] + 0.02
+                and olo[0] < hi[0] - 0.01
+                and ohi[0] > lo[0] + 0.01
+                for o, (olo, ohi) in aabbs.items()
+            )
+            if not covered:
+                free.append(b)
+        return free
 
     def _on_step(self, t: float) -> None:
+        while self._agenda and self._agenda[0][0] <= t:
+            _, action = self._agenda.pop(0)
+            self._act(action, t)
         task = self._task
         if task is None or t < task.done_s:
             return
         world = self.runtime.world
-        if task.box_id in world.box_ids():
+        box = task.box_id if task.world_box is None else task.world_box
+        if box in world.box_ids():
             if task.kind == "extract":
-                if self._holding == task.box_id:
+                if self._holding == box:
                     self._let_go()
-                world.remove_box(task.box_id)
+                self.runtime.take_away(box, "person")
             else:
-                self._pin(task.box_id)
+                self._pin(box)
         self._done.append(task)
         self._task = None
+
+    # --- the scripted person ---------------------------------------------------
+    def _react(self, text: str, now: float) -> None:
+        script = self.config.script
+        if script is None:
+            return
+        low = text.lower()
+        if "point" in low or "which" in low or "do you mean" in low:
+            action = "point" if script.answer == "point" else ""
+        elif low.rstrip().endswith("ok?"):
+            action = "" if script.accept == "silent" else f"say:{script.accept}"
+        else:
+            action = "lower" if self._pointing is not None else ""
+        if action:
+            self._agenda.append((now + script.reaction_s, action))
+            self._agenda.sort(key=lambda a: a[0])
+
+    def _act(self, action: str, t: float) -> None:
+        script = self.config.script
+        assert script is not None
+        if action == "request":
+            if script.point_at_request and script.target is not None:
+                self._point(script.target)
+            self._heard.append(Utterance(t, script.request))
+        elif action == "point" and script.target is not None:
+            self._point(script.target)
+            self._heard.append(Utterance(t, script.pointing_reply))
+        elif action == "lower":
+            self._lower_arm()
+        elif action.startswith("say:"):
+            self._heard.append(Utterance(t, action[4:]))
+
+    def _point(self, world_box: int) -> None:
+        self._lower_arm()
+        if world_box in self.runtime.world.box_ids():
+            self._raise_arm(world_box)
 
     def _pin(self, box_id: int) -> None:
         self._hold_constraint = self.runtime.world.pin(box_id, self.config.hold_force_n)

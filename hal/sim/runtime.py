@@ -12,12 +12,29 @@ from __future__ import annotations
 
 import threading
 from collections.abc import Callable
+from dataclasses import dataclass
 
 from hal.clock import Clock
 from sim.scene import Scene
 from sim.world import PhysicsConfig, ShelfWorld
 
 StepHook = Callable[[float], None]
+
+#: A box released off the shelf this far in front of it (m) lands in the tote.
+TOTE_FRONT_Y_M = -0.25
+#: A box whose centre drops this far below the lowest board (m) is on the floor.
+FLOOR_Z_M = -0.05
+#: How often the tote / floor rule looks at the boxes (physics steps).
+_LEDGER_EVERY_STEPS = 12
+
+
+@dataclass(frozen=True)
+class Departure:
+    """A box that left the shelf: when, and how (``robot``, ``person`` or ``fell``)."""
+
+    box_id: int
+    t_s: float
+    by: str
 
 
 class SimRuntime:
@@ -32,6 +49,13 @@ class SimRuntime:
         #: Bodies that are not boxes but are seen by the camera (the person's arm).
         self.overlay_bodies: set[int] = set()
         self._t0 = clock.now()
+        #: Every box that left the shelf, in order (ground truth for benchmarks).
+        self.departures: list[Departure] = []
+        #: Boxes the suction cup has gripped at some time (a release off the shelf is the robot's).
+        self.gripped: set[int] = set()
+        #: Boxes the cup holds right now (never swept into the tote).
+        self.on_cup: set[int] = set()
+        self._steps = 0
 
     def add_hook(self, hook: StepHook) -> None:
         with self.lock:
@@ -57,6 +81,26 @@ class SimRuntime:
                 for hook in list(self._hooks):
                     hook(t_next)
                 self.world.step()
+                self._steps += 1
+                if self._steps % _LEDGER_EVERY_STEPS == 0:
+                    self._sweep(t_next)
+
+    def take_away(self, box_id: int, by: str) -> None:
+        """Remove a box from the world and record who took it."""
+        with self.lock:
+            self.world.remove_box(box_id)
+            self.departures.append(Departure(box_id, self.time_s, by))
+
+    def _sweep(self, t_s: float) -> None:
+        """Boxes off the shelf: released in front of it go to the tote, others fell."""
+        for box_id in self.world.box_ids():
+            if box_id in self.on_cup:
+                continue
+            _x, y, z = self.world.pose(box_id).position_m
+            if y < TOTE_FRONT_Y_M or z < FLOOR_Z_M:
+                by = "robot" if box_id in self.gripped and y < TOTE_FRONT_Y_M else "fell"
+                self.world.remove_box(box_id)
+                self.departures.append(Departure(box_id, t_s, by))
 
     def close(self) -> None:
         with self.lock:

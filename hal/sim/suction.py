@@ -154,6 +154,8 @@ class SimSuction(Suction):
     def _drop(self) -> None:
         if self._constraint is not None:
             self.runtime.world.client.removeConstraint(self._constraint)
+        if self._held is not None:
+            self.runtime.on_cup.discard(self._held)
         self._constraint, self._held, self._grip_t = None, None, None
 
     def _try_grip(self, t: float) -> None:
@@ -183,6 +185,8 @@ class SimSuction(Suction):
         )
         world.client.changeConstraint(self._constraint, maxForce=self.config.grip_force_n)
         self._held, self._grip_t = box_id, t
+        self.runtime.gripped.add(box_id)
+        self.runtime.on_cup.add(box_id)
 
     def _face_under_cup(self, T: Vec) -> tuple[int, Vec] | None:
         """The box whose face the cup touches, and the cup point in the box's frame."""

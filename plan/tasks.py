@@ -1,0 +1,271 @@
+"""Plans the robot can execute: steps for each agent, with their prerequisites.
+
+A task (extract a box, clear the shelf, extract with a hold) becomes an
+:class:`ExecPlan`: an ordered list of :class:`Step`\\ s, each done by the robot or
+the person, each listing the steps that must be finished before it may start
+(the BRG's precedence: a box comes off only after every box it holds up).
+:func:`make_plan` is a plain function of plain values, so it runs in a worker
+process and its result is logged as JSON.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import networkx as nx
+
+from plan.graph import CycleError, PlanError, removal_set, safe_sequence, top_first
+from plan.pipeline import Brg, PlanConfig, measure, plan_clearing
+from plan.schedule import Schedule
+from plan.timing import robot_times
+from sim.scene import Scene
+from sim.twin import Twin
+
+KINDS = ("extract", "clear", "assist")
+ROLES = ("shared", "robot", "human")
+
+
+@dataclass(frozen=True)
+class Step:
+    """One thing one agent does: ``extract``, ``hold`` or ``release`` a box."""
+
+    step_id: int
+    agent: str  # "robot" | "human"
+    action: str  # "extract" | "hold" | "release"
+    box: int
+    after: tuple[int, ...] = ()
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "step": self.step_id,
+            "agent": self.agent,
+            "action": self.action,
+            "box": self.box,
+            "after": list(self.after),
+        }
+
+
+@dataclass(frozen=True, kw_only=True)
+class PlanRequest:
+    """What to plan. ``roles``: who may work (shared, robot only, person only)."""
+
+    scene: Scene
+    kind: str
+    target: int | None = None
+    roles: str = "shared"
+    #: For assist: who holds the support box ("robot" or "human").
+    holder: str = "robot"
+    config: PlanConfig = field(default_factory=PlanConfig)
+
+    def __post_init__(self) -> None:
+        if self.kind not in KINDS:
+            raise PlanError(f"plan kind {self.kind!r} is unknown (allowed: {', '.join(KINDS)})")
+        if self.roles not in ROLES:
+            raise PlanError(f"roles {self.roles!r} is unknown (allowed: {', '.join(ROLES)})")
+        if self.kind != "clear" and self.target is None:
+            raise PlanError(f"a {self.kind} plan needs a target box")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ExecPlan:
+    """Steps to execute and what the robot can say about them."""
+
+    kind: str
+    target: int | None
+    steps: tuple[Step, ...]
+    sequence: tuple[int, ...]
+    support: tuple[int, ...] = ()
+    edges: tuple[tuple[int, int], ...] = ()
+    schedule: tuple[dict[str, Any], ...] = ()
+    makespan_s: float = 0.0
+    robot_only_s: float = 0.0
+    human_only_s: float = 0.0
+    why: str = ""
+    seconds: float = 0.0
+
+    def boxes_of(self, agent: str, action: str = "extract") -> list[int]:
+        return [s.box for s in self.steps if s.agent == agent and s.action == action]
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "kind": self.kind,
+            "target": self.target,
+            "steps": [s.to_json() for s in self.steps],
+            "sequence": list(self.sequence),
+            "support": list(self.support),
+            "edges": [list(e) for e in self.edges],
+            "schedule": list(self.schedule),
+            "makespan_s": round(self.makespan_s, 2),
+            "robot_only_s": round(self.robot_only_s, 2),
+            "human_only_s": round(self.human_only_s, 2),
+            "why": self.why,
+        }
+
+
+def _extract_steps(
+    g: nx.DiGraph, order: list[int], owner: dict[int, str], first_id: int = 0
+) -> list[Step]:
+    """Extraction steps in ``order``; each waits for the boxes it holds up."""
+    ids = {b: first_id + i for i, b in enumerate(order)}
+    return [
+        Step(
+            ids[b],
+            owner[b],
+            "extract",
+            b,
+            tuple(sorted(ids[s] for s in g.successors(b) if s in ids)),
+        )
+        for b in order
+    ]
+
+
+def _owner(boxes: list[int], robot_s: dict[int, float], roles: str) -> dict[int, str]:
+    if roles == "human":
+        return dict.fromkeys(boxes, "human")
+    unreachable = [b for b in boxes if math.isinf(robot_s[b])]
+    if roles == "robot" and unreachable:
+        raise PlanError(f"the robot cannot reach boxes {unreachable}; the person must help")
+    return {b: "human" if math.isinf(robot_s[b]) else "robot" for b in boxes}
+
+
+def _why(g: nx.DiGraph, order: list[int]) -> str:
+    reasons = []
+    for b in order:
+        holds = sorted(s for s in g.successors(b) if s in order)
+        if holds:
+            reasons.append(
+                f"box {b} holds up box{'es' if len(holds) > 1 else ''} {', '.join(map(str, holds))}"
+            )
+    if not reasons:
+        return "no box rests on another here, so any order is safe"
+    return "; ".join(reasons) + ", so those come off first"
+
+
+def _edges(brg: Brg) -> tuple[tuple[int, int], ...]:
+    return tuple(sorted((int(a), int(b)) for a, b in brg.graph.edges))
+
+
+def plan_extract(req: PlanRequest, brg: Brg) -> ExecPlan:
+    assert req.target is not None
+    order = safe_sequence(brg.graph, req.target, top_first(req.scene))
+    robot_s = robot_times(req.scene, req.config.timing)
+    roles = "robot" if req.roles == "shared" else req.roles
+    owner = _owner(order, robot_s, "shared" if roles == "robot" else roles)
+    return ExecPlan(
+        kind="extract",
+        target=req.target,
+        steps=tuple(_extract_steps(brg.graph, order, owner)),
+        sequence=tuple(order),
+        edges=_edges(brg),
+        why=_why(brg.graph, order),
+    )
+
+
+def plan_clear(req: PlanRequest, brg: Brg) -> ExecPlan:
+    clearing = plan_clearing(req.scene, req.config, brg)
+    chosen: Schedule = {
+        "shared": clearing.schedule,
+        "robot": clearing.robot_only,
+        "human": clearing.human_only,
+    }[req.roles]
+    if req.roles == "robot":
+        _owner(clearing.sequence, robot_times(req.scene, req.config.timing), "robot")
+    tasks = sorted(chosen.tasks, key=lambda t: (t.start_s, t.box))
+    order = [t.box for t in tasks]
+    owner = {t.box: t.agent for t in tasks}
+    return ExecPlan(
+        kind="clear",
+        target=None,
+        steps=tuple(_extract_steps(brg.graph, order, owner)),
+        sequence=tuple(clearing.sequence),
+        edges=_edges(brg),
+        schedule=tuple(t.to_json() for t in tasks),
+        makespan_s=chosen.makespan_s,
+        robot_only_s=clearing.robot_only.makespan_s,
+        human_only_s=clearing.human_only.makespan_s,
+        why=_why(brg.graph, clearing.sequence),
+    )
+
+
+def hold_outcome(scene: Scene, target: int, support: int, config: PlanConfig) -> float:
+    """Largest displacement (m) of any box, the held one included, while ``support`` is
+    held and ``target`` is pulled out from under or beside it."""
+    with Twin(scene, config.brg.twin) as twin:
+        during, _ = twin.extract_holding(
+            target, support, max_s=config.brg.max_s, speed_mps=config.brg.extract_speed_mps
+        )
+    return max(during.displacement_m.values(), default=0.0)
+
+
+def assist_support(g: nx.DiGraph, target: int) -> int | None:
+    """The box to hold while ``target`` comes out: the one box that depends on it, when
+    nothing depends on that box in turn; None when one hold is not enough."""
+    related = removal_set(g, target)
+    if len(related) != 1:
+        return None
+    (support,) = related
+    return support if not removal_set(g, support) else None
+
+
+def plan_assist(req: PlanRequest, brg: Brg) -> ExecPlan:
+    """Hold the box resting on the target while it comes out, then take the held box away.
+
+    Falls back to the safe sequence when no single hold keeps the shelf still in the twin.
+    """
+    assert req.target is not None
+    support = assist_support(brg.graph, req.target)
+    if support is not None:
+        moved = hold_outcome(req.scene, req.target, support, req.config)
+        if moved <= req.config.brg.move_threshold_m:
+            return _assist_steps(req, brg, support, moved)
+    plan = plan_extract(req, brg)
+    why = "no single hold keeps the shelf still, so I take the boxes above it off first"
+    return ExecPlan(**{**plan.__dict__, "kind": "assist", "why": why})
+
+
+def _assist_steps(req: PlanRequest, brg: Brg, support: int, moved_m: float) -> ExecPlan:
+    assert req.target is not None
+    holder = req.holder
+    taker = "human" if holder == "robot" else "robot"
+    steps = (
+        Step(0, holder, "hold", support),
+        Step(1, taker, "extract", req.target, (0,)),
+        Step(2, holder, "extract", support, (1,)),
+    )
+    who = "I hold" if holder == "robot" else "you hold"
+    return ExecPlan(
+        kind="assist",
+        target=req.target,
+        steps=steps,
+        sequence=(req.target, support),
+        support=(support,),
+        edges=_edges(brg),
+        why=(
+            f"box {support} rests on box {req.target}; while {who} box {support}, "
+            f"box {req.target} comes out and nothing moves more than "
+            f"{max(moved_m, 0.001) * 1000:.0f} mm in the simulation; then box {support} "
+            "comes off"
+        ),
+    )
+
+
+def make_plan(req: PlanRequest) -> ExecPlan:
+    """Measure the BRG of the scene and plan the request (runs in a worker process)."""
+    import time
+
+    t0 = time.perf_counter()
+    if not req.scene.boxes:
+        return ExecPlan(kind=req.kind, target=req.target, steps=(), sequence=())
+    brg = measure(req.scene, req.config.brg)
+    try:
+        if req.kind == "clear":
+            plan = plan_clear(req, brg)
+        elif req.kind == "extract":
+            plan = plan_extract(req, brg)
+        else:
+            plan = plan_assist(req, brg)
+    except CycleError as e:
+        raise PlanError(f"no collapse-free order: {e}") from e
+    return ExecPlan(**{**plan.__dict__, "seconds": time.perf_counter() - t0})
