@@ -50,6 +50,8 @@ def _convert(hint: Any, value: object, path: str) -> Any:
         inner = [a for a in args if a is not type(None)]
         return _convert(inner[0], value, path) if len(inner) == 1 else value
     if dataclasses.is_dataclass(hint) and isinstance(hint, type):
+        if isinstance(value, hint):
+            return value  # already built (from code rather than from a file)
         return from_mapping(hint, value, path)
     if origin is tuple:
         if not isinstance(value, list | tuple):

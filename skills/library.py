@@ -152,3 +152,20 @@ def stow_skill(fx: Effectors, cfg: SkillConfig | None = None) -> PhasedSkill:
             Release(),
         ]
     return PhasedSkill("stow", fx, [*phases, MoveJoint("home", c.home_q_rad)])
+
+
+def take_away_skill(fx: Effectors, box: BoxTarget, cfg: SkillConfig | None = None) -> PhasedSkill:
+    """The box already on the cup (after a hold): pull it straight out, carry, release."""
+    c = cfg or SkillConfig()
+    drop = c.drop_zone_m
+    return PhasedSkill(
+        f"take away box {box.box_id}",
+        fx,
+        [
+            ExpectHolding("holding", box.box_id),
+            MoveLinear("pull out", _from_tcp(-(box.depth_m + c.pull_margin_m))),
+            ExpectHolding("box left its place", box.box_id),
+            MoveLinear("carry", lambda fx: drop),
+            Release(),
+        ],
+    )

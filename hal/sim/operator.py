@@ -61,6 +61,8 @@ class PersonScript:
     accept: str = "yes"
     wrong_box: bool = False
     reaction_s: float = 1.0
+    #: After a stop, look at the shelf and say "resume" this long after being told.
+    resume_after_s: float | None = None
 
     def __post_init__(self) -> None:
         if self.answer not in ("point", "silent"):
@@ -225,8 +227,9 @@ class SimOperator(Operator):
 
     def _face_centre(self, world_box: int) -> np.ndarray:
         world = self.runtime.world
-        pos = np.asarray(world.pose(world_box).position_m)
-        return pos - np.array([0.0, world.box_spec(world_box).size[1] / 2, 0.0])
+        pos = np.asarray(world.pose(world_box).position_m, dtype=float)
+        face: np.ndarray = pos - np.array([0.0, world.box_spec(world_box).size[1] / 2, 0.0])
+        return face
 
     def _misbehave(self, meant: int) -> int:
         """Once: take the nearest other box that nothing rests on."""
@@ -282,6 +285,11 @@ class SimOperator(Operator):
         if script is None:
             return
         low = text.lower()
+        if "say resume" in low:
+            if script.resume_after_s is not None:
+                self._agenda.append((now + script.resume_after_s, "say:resume"))
+                self._agenda.sort(key=lambda a: a[0])
+            return
         if "point" in low or "which" in low or "do you mean" in low:
             action = "point" if script.answer == "point" else ""
         elif low.rstrip().endswith("ok?"):

@@ -1,0 +1,142 @@
+"""The cell: one robot, one person, their devices, and what the tree's behaviours share.
+
+:class:`CellConfig` holds the tree's settings (tick rate, modelled latencies,
+timeouts, who may work); :class:`Cell` wires a :class:`~hal.factory.Rig` to the
+workers, the camera stream, the hazards, the perceiver and the dialogue. The
+behaviours get the cell at construction; plain mission data (request, goal,
+scene, plan) lives on the py_trees blackboard so that it is logged.
+"""
+
+from __future__ import annotations
+
+import queue
+from dataclasses import dataclass, field
+from typing import Any
+
+from bt.services import CameraStream, Hazards, MotionMonitor, Outbox, Workers
+from hal.errors import ConfigError
+from hal.factory import Rig
+from hal.types import Frame
+from interaction.dialogue import Dialogue
+from perception.perceive import Perceiver, PerceptionConfig
+from plan.pipeline import PlanConfig
+from skills import SkillConfig
+from skills.base import Effectors
+
+
+@dataclass(frozen=True, kw_only=True)
+class CellConfig:
+    """Settings of the tree. Times in seconds of the cell's clock."""
+
+    tick_hz: float = 10.0
+    #: Simulated clock: results of workers are handed over after these (modelled) latencies.
+    lockstep: bool = True
+    perceive_latency_s: float = 0.3
+    plan_latency_s: float = 1.0
+    answer_timeout_s: float = 20.0
+    max_questions: int = 3
+    max_replans: int = 4
+    max_frame_age_s: float = 2.5
+    monitor_period_s: float = 1.0
+    motion_threshold_m: float = 0.03
+    #: A box found more than this from where it was expected means the shelf changed.
+    verify_tolerance_m: float = 0.05
+    min_gap_m: float = 0.15
+    #: Who may work: "shared", "robot" (robot only) or "human" (person only).
+    roles: str = "shared"
+    #: What "take this box" means: "extract" (safe sequence) or "assist" (with a hold).
+    extract_kind: str = "extract"
+    #: Who holds in an assisted extraction: "robot" or "human".
+    holder: str = "robot"
+    skills: SkillConfig = field(default_factory=SkillConfig)
+    plan: PlanConfig = field(default_factory=PlanConfig)
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+
+    def __post_init__(self) -> None:
+        if not 1 <= self.tick_hz <= 100:
+            raise ConfigError(f"CellConfig.tick_hz must be within [1, 100], got {self.tick_hz}")
+        choices = {
+            "roles": ("shared", "robot", "human"),
+            "extract_kind": ("extract", "assist"),
+            "holder": ("robot", "human"),
+        }
+        for name, allowed in choices.items():
+            if getattr(self, name) not in allowed:
+                raise ConfigError(
+                    f"CellConfig.{name} {getattr(self, name)!r} is unknown "
+                    f"(allowed: {', '.join(allowed)})"
+                )
+        for name in ("answer_timeout_s", "max_frame_age_s", "monitor_period_s"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"CellConfig.{name} must be > 0")
+
+    @property
+    def period_s(self) -> float:
+        return 1.0 / self.tick_hz
+
+
+class Cell:
+    """Everything the behaviours use, built around a configured and active rig."""
+
+    def __init__(
+        self, rig: Rig, config: CellConfig | None = None, perceiver: Perceiver | None = None
+    ) -> None:
+        self.rig = rig
+        self.config = config or CellConfig()
+        self.clock = rig.clock
+        self.fx = Effectors(rig.arm, rig.suction)
+        self.workers = Workers(rig.clock, lockstep=self.config.lockstep)
+        self.stream = CameraStream(
+            rig.camera, rig.clock, monitor_period_s=self.config.monitor_period_s
+        )
+        self.hazards = Hazards()
+        self.outbox = Outbox()
+        self.monitor = MotionMonitor(self.config.motion_threshold_m)
+        self.perceiver = perceiver or Perceiver(self.config.perception)
+        self.dialogue = Dialogue()
+        #: Typed text and button presses from a kiosk (thread-safe).
+        self.inputs: queue.Queue[tuple[str, str]] = queue.Queue()
+        #: Box ids being worked on (not watched for unexpected motion).
+        self.busy_boxes: set[int] = set()
+        self.moved_boxes: list[int] = []
+        self.outcome: dict[str, Any] | None = None
+        self.questions_asked = 0
+        self.stream.on_frame(self._watch)
+
+    # --- what the robot says -------------------------------------------------
+    def say(self, text: str, *, asked: bool = False) -> None:
+        """Say a sentence to the person (and log it)."""
+        self.rig.operator.tell(text)
+        if asked:
+            self.questions_asked += 1
+        self.outbox.put(
+            "/dialogue",
+            {
+                "t_s": self.clock.now(),
+                "kind": "asked" if asked else "said",
+                "text": text,
+                "source": "robot",
+                "latency_ms": None,
+                "stt_ms": None,
+                "llm_ms": None,
+            },
+        )
+
+    # --- kiosk inputs ----------------------------------------------------------
+    def press_stop(self) -> None:
+        self.inputs.put(("stop", ""))
+
+    def press_resume(self) -> None:
+        self.inputs.put(("resume", ""))
+
+    def type_text(self, text: str) -> None:
+        self.inputs.put(("text", text))
+
+    # --- watching the shelf ------------------------------------------------------
+    def _watch(self, frame: Frame) -> None:
+        if self.rig.operator.state().pointing_at is not None:
+            return  # the person's arm is in front of the shelf
+        self.moved_boxes = self.monitor.moved(frame, self.busy_boxes)
+
+    def close(self) -> None:
+        self.workers.shutdown()

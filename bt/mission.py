@@ -1,0 +1,569 @@
+"""The mission: request -> perceive -> disambiguate -> plan -> allocate -> execute -> report.
+
+Every behaviour here starts long work in ``initialise()`` (a frame request, a
+perception or planning job, a skill) and only polls it in ``update()``.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import Any
+
+import py_trees
+from py_trees.common import Status
+
+from bt.base import CellBehaviour
+from bt.cell import Cell
+from bt.services import FrameTicket, Job
+from hal.types import Frame
+from interaction.types import Intent
+from perception.perceive import Perceiver, Perception
+from perception.pointing import PointingResult
+from plan.graph import PlanError
+from plan.tasks import ExecPlan, PlanRequest, make_plan
+from sim.scene import Scene
+from skills import Status as SkillStatus
+from skills import retreat_home_skill, stow_skill
+from skills.base import Skill
+
+_task_ids = itertools.count(1)
+
+
+@dataclass(frozen=True)
+class Goal:
+    """A grounded request: what to do, to which box, and the words it came from."""
+
+    task_id: int
+    kind: str  # "extract" | "clear" | "assist"
+    target: int | None
+    text: str
+
+
+def perceive_frame(
+    perceiver: Perceiver, frame: Frame, previous: Scene | None
+) -> tuple[Perception, PointingResult]:
+    """The worker job: scene and pointing from one frame."""
+    perception = perceiver.perceive(frame, previous)
+    return perception, perceiver.point(frame, perception)
+
+
+class PerceptionRun:
+    """A fresh frame, then perception on a worker: start(), then poll() each tick."""
+
+    def __init__(self, cell: Cell) -> None:
+        self.cell = cell
+        self.ticket: FrameTicket | None = None
+        self.job: Job | None = None
+        self.error: str | None = None
+        self.result: tuple[Perception, PointingResult] | None = None
+
+    def start(self) -> None:
+        self.ticket, self.job, self.error, self.result = (
+            self.cell.stream.request(),
+            None,
+            None,
+            None,
+        )
+
+    def poll(self, previous: Scene | None) -> bool:
+        """True when done (``result`` or ``error`` set)."""
+        if self.ticket is None:
+            return False
+        if self.job is None:
+            if not self.ticket.done:
+                return False
+            if self.ticket.frame is None:
+                self.error = f"no camera frame: {self.ticket.error}"
+                return True
+            self.frame = self.ticket.frame
+            self.job = self.cell.workers.submit(
+                "perceive",
+                perceive_frame,
+                self.cell.perceiver,
+                self.ticket.frame,
+                previous,
+                latency_s=self.cell.config.perceive_latency_s,
+            )
+        if not self.job.ready(self.cell.clock.now()):
+            return False
+        try:
+            self.result = self.job.result()
+        except Exception as e:  # noqa: BLE001 - any failure of perception is reported, not raised
+            self.error = f"perception failed: {type(e).__name__}: {e}"
+        return True
+
+    def cancel(self) -> None:
+        if self.job is not None:
+            self.job.cancel()
+        self.ticket = None
+
+
+def publish_perception(cell: Cell, frame: Frame, perception: Perception) -> None:
+    cell.monitor.set_reference(frame, perception.scene)
+    cell.outbox.put(
+        "/perception/scene_json",
+        {
+            "t_s": cell.clock.now(),
+            "seq": frame.seq,
+            "scene": perception.scene.to_dict(),
+            "corrections": [str(r) for r in perception.repairs],
+            "latency_ms": round(perception.timings_ms.get("total", 0.0), 1),
+        },
+    )
+    cell.outbox.put("scene", {"scene": perception.scene, "t_s": cell.clock.now()})
+
+
+def _point_of(p: PointingResult) -> tuple[float, float, float] | None:
+    return p.point_m if p.pointing and p.point_m is not None else None
+
+
+class SkillBehaviour(CellBehaviour):
+    """Run one skill: RUNNING while it runs, SUCCESS / FAILURE as it ends.
+
+    The skill is made in ``initialise()``; ``terminate()`` cancels it (the arm stops).
+    """
+
+    keys = ("failure",)
+
+    def __init__(self, name: str, cell: Cell) -> None:
+        super().__init__(name, cell)
+        self.skill: Skill | None = None
+
+    def make(self) -> Skill:
+        raise NotImplementedError
+
+    def initialise(self) -> None:
+        self.skill = self.make()
+        self.skill.start()
+
+    def update(self) -> Status:
+        assert self.skill is not None
+        p = self.skill.poll()
+        self.feedback_message = p.phase
+        if p.status is SkillStatus.RUNNING:
+            return Status.RUNNING
+        if p.status is SkillStatus.FAILURE:
+            return self.fail(p.reason or "skill failed")
+        return Status.SUCCESS
+
+    def terminate(self, new_status: Status) -> None:
+        if new_status is Status.INVALID and self.skill is not None:
+            self.skill.cancel()
+
+
+class Recover(SkillBehaviour):
+    """Put away a box left on the cup and go home (after a stop). SUCCESS when home."""
+
+    def make(self) -> Skill:
+        return stow_skill(self.cell.fx, self.cell.config.skills)
+
+
+class RetreatHome(SkillBehaviour):
+    """Go home at the end of a task."""
+
+    def make(self) -> Skill:
+        return retreat_home_skill(self.cell.fx, self.cell.config.skills)
+
+
+class AwaitRequest(CellBehaviour):
+    """Wait for the person's request.
+
+    SUCCESS when a goal is already set (after a stop) or a sentence is in the inbox
+    (moved to ``request``); RUNNING otherwise.
+    """
+
+    keys = ("goal", "request", "inbox")
+
+    def update(self) -> Status:
+        if self.bb.goal is not None or self.bb.request is not None:
+            return Status.SUCCESS
+        if not self.bb.inbox:
+            self.feedback_message = "waiting for a request"
+            return Status.RUNNING
+        self.bb.request, self.bb.inbox = self.bb.inbox[0], self.bb.inbox[1:]
+        return Status.SUCCESS
+
+
+class Perceive(CellBehaviour):
+    """Capture a frame and perceive it on a worker.
+
+    SUCCESS with ``scene`` (ids following the previous scene), ``point`` and
+    ``scene_fresh`` set; with ``reuse``, SUCCESS at once when the scene is still
+    fresh. FAILURE when no frame comes or perception fails.
+    """
+
+    keys = ("scene", "scene_fresh", "point", "failure")
+
+    def __init__(self, name: str, cell: Cell, *, reuse: bool = False) -> None:
+        super().__init__(name, cell)
+        self.reuse = reuse
+        self.run = PerceptionRun(cell)
+
+    def initialise(self) -> None:
+        if not (self.reuse and self.bb.scene_fresh):
+            self.run.start()
+
+    def update(self) -> Status:
+        if self.reuse and self.bb.scene_fresh:
+            return Status.SUCCESS
+        if not self.run.poll(self.bb.scene):
+            self.feedback_message = "perceiving"
+            return Status.RUNNING
+        if self.run.error is not None:
+            return self.fail(self.run.error)
+        assert self.run.result is not None
+        perception, pointing = self.run.result
+        publish_perception(self.cell, self.run.frame, perception)
+        self.bb.scene, self.bb.scene_fresh = perception.scene, True
+        self.bb.point = _point_of(pointing)
+        return Status.SUCCESS
+
+    def terminate(self, new_status: Status) -> None:
+        if new_status is Status.INVALID:
+            self.run.cancel()
+
+
+class Disambiguate(CellBehaviour):
+    """Ground the request; ask (or ask to point) until one box is meant.
+
+    SUCCESS with ``goal`` set. RUNNING while waiting for an answer (a new frame is
+    perceived with each answer, for the pointing arm). FAILURE when the request is
+    not a task, after ``max_questions`` questions, or when nobody answers within
+    ``answer_timeout_s``.
+    """
+
+    keys = ("request", "goal", "inbox", "scene", "scene_fresh", "point", "failure")
+
+    def __init__(self, name: str, cell: Cell) -> None:
+        super().__init__(name, cell)
+        self.run = PerceptionRun(cell)
+        self.waiting_since: float | None = None
+        self.answer: str | None = None
+        self.asked = 0
+
+    def initialise(self) -> None:
+        self.waiting_since, self.answer, self.asked = None, None, 0
+        self.cell.dialogue.pending = None
+
+    def update(self) -> Status:
+        if self.bb.goal is not None:
+            return Status.SUCCESS
+        if self.waiting_since is None:
+            return self._ground(self.bb.request, self.bb.point)
+        if self.answer is None:
+            if self.bb.inbox:
+                self.answer, self.bb.inbox = self.bb.inbox[0], self.bb.inbox[1:]
+                self.run.start()  # the answer may come with a pointing arm: look again
+            elif self.now() - self.waiting_since > self.cell.config.answer_timeout_s:
+                self.cell.say("I got no answer, so I will not do anything.")
+                return self.fail(f"no answer within {self.cell.config.answer_timeout_s:.0f} s")
+            else:
+                self.feedback_message = "waiting for an answer"
+                return Status.RUNNING
+        if not self.run.poll(self.bb.scene):
+            return Status.RUNNING
+        if self.run.error is not None:
+            return self.fail(self.run.error)
+        assert self.run.result is not None
+        perception, pointing = self.run.result
+        publish_perception(self.cell, self.run.frame, perception)
+        self.bb.scene, self.bb.scene_fresh = perception.scene, True
+        self.bb.point = _point_of(pointing)
+        answer, self.answer = self.answer, None
+        return self._ground(answer, self.bb.point)
+
+    def _ground(self, text: str, point: tuple[float, float, float] | None) -> Status:
+        g = self.cell.dialogue.ground(self.bb.scene, text, point)
+        self.cell.outbox.put("/grounding", {"t_s": self.now(), "text": text, **g.to_dict()})
+        if g.intent is Intent.CLEAR:
+            return self._goal("clear", None, text)
+        if g.intent in (Intent.EXTRACT, Intent.STABILISE) and g.target is not None:
+            kind = self.cell.config.extract_kind
+            return self._goal(kind, g.target, text)
+        if g.question is not None and g.intent in (Intent.EXTRACT, Intent.STABILISE):
+            if self.asked >= self.cell.config.max_questions:
+                self.cell.say("I still cannot tell which box you mean; please start again.")
+                return self.fail(f"still ambiguous after {self.asked} questions")
+            self.asked += 1
+            self.cell.say(g.question, asked=True)
+            self.waiting_since = self.now()
+            return Status.RUNNING
+        self.cell.say(g.reply or "Sorry, I did not understand that.")
+        return self.fail(f"not a task: {text!r} ({g.intent.value})")
+
+    def _goal(self, kind: str, target: int | None, text: str) -> Status:
+        goal = Goal(next(_task_ids), kind, target, text)
+        self.bb.goal, self.bb.request = goal, None
+        self.cell.outbox.put(
+            "/task",
+            {
+                "t_s": self.now(),
+                "task_id": goal.task_id,
+                "kind": kind,
+                "target": target,
+                "state": "requested",
+                "reason": None,
+            },
+        )
+        return Status.SUCCESS
+
+    def terminate(self, new_status: Status) -> None:
+        if new_status is Status.INVALID:
+            self.run.cancel()
+
+
+def _plan_json(plan: ExecPlan, t_s: float, plan_id: int) -> tuple[dict[str, Any], dict[str, Any]]:
+    nodes = sorted({b for e in plan.edges for b in e} | set(plan.sequence))
+    brg = {
+        "t_s": t_s,
+        "plan_id": plan_id,
+        "kind": plan.kind,
+        "target": plan.target,
+        "nodes": nodes,
+        "edges": [list(e) for e in plan.edges],
+        "sequence": list(plan.sequence),
+        "support": list(plan.support),
+    }
+    schedule = {
+        "t_s": t_s,
+        "plan_id": plan_id,
+        "tasks": [
+            {"box": s.box, "agent": s.agent, "action": s.action, "start_s": None, "end_s": None}
+            for s in plan.steps
+        ],
+        "makespan_s": plan.makespan_s,
+        "robot_only_s": plan.robot_only_s,
+        "human_only_s": plan.human_only_s,
+    }
+    return brg, schedule
+
+
+_plan_ids = itertools.count(1)
+
+
+class PlanTask(CellBehaviour):
+    """Plan the goal on the newest scene in the planning process.
+
+    SUCCESS with ``plan`` (no steps when the target is already gone); FAILURE with
+    the reason when no collapse-free plan exists. Consumes ``scene_fresh``.
+    """
+
+    keys = ("goal", "scene", "scene_fresh", "plan", "roles", "failure")
+
+    def initialise(self) -> None:
+        goal, scene = self.bb.goal, self.bb.scene
+        self.job: Job | None = None
+        self.empty = goal.target is not None and goal.target not in scene.ids()
+        self.bb.scene_fresh = False
+        if self.empty:
+            return
+        cfg = self.cell.config
+        req = PlanRequest(
+            scene=scene,
+            kind=goal.kind,
+            target=goal.target,
+            roles=self.bb.roles or cfg.roles,
+            holder=cfg.holder,
+            config=cfg.plan,
+        )
+        self.job = self.cell.workers.submit(
+            "plan", make_plan, req, latency_s=cfg.plan_latency_s, process=True
+        )
+
+    def update(self) -> Status:
+        if self.empty:
+            self.bb.plan = ExecPlan(
+                kind=self.bb.goal.kind, target=self.bb.goal.target, steps=(), sequence=()
+            )
+            return Status.SUCCESS
+        assert self.job is not None
+        if not self.job.ready(self.now()):
+            self.feedback_message = "planning"
+            return Status.RUNNING
+        try:
+            plan: ExecPlan = self.job.result()
+        except PlanError as e:
+            self.cell.say(f"I cannot do that safely: {e}.")
+            return self.fail(f"no plan: {e}")
+        except Exception as e:  # noqa: BLE001 - a crashed planner ends the task, not the tree
+            self.cell.say("My planner failed, so I stop this task.")
+            return self.fail(f"planner failed: {type(e).__name__}: {e}")
+        self.bb.plan = plan
+        brg, schedule = _plan_json(plan, self.now(), next(_plan_ids))
+        self.cell.outbox.put("/plan/brg", brg)
+        self.cell.outbox.put("/plan/schedule", schedule)
+        return Status.SUCCESS
+
+    def terminate(self, new_status: Status) -> None:
+        if new_status is Status.INVALID and self.job is not None:
+            self.job.cancel()
+
+
+def _ids(boxes: list[int]) -> str:
+    if len(boxes) == 1:
+        return f"box {boxes[0]}"
+    return "boxes " + ", ".join(map(str, boxes[:-1])) + f" and {boxes[-1]}"
+
+
+def describe_split(plan: ExecPlan) -> tuple[str, tuple[tuple[str, int], ...]]:
+    """What the robot says about a plan, and the person's share of it."""
+    robot = [s for s in plan.steps if s.agent == "robot"]
+    human = tuple((s.action, s.box) for s in plan.steps if s.agent == "human")
+    parts = []
+    r_ex = [s.box for s in robot if s.action == "extract"]
+    r_hold = [s.box for s in robot if s.action == "hold"]
+    if r_hold:
+        parts.append(f"I will hold {_ids(r_hold)}")
+    if r_ex:
+        parts.append(f"I will take {_ids(r_ex)}")
+    h_hold = [b for a, b in human if a == "hold"]
+    h_ex = [b for a, b in human if a == "extract"]
+    if h_hold:
+        parts.append(f"please hold {_ids(h_hold)}")
+    if h_ex:
+        parts.append(f"please take {_ids(h_ex)} when I ask")
+    text = "; ".join(parts) or "Nothing to do"
+    return text[0].upper() + text[1:], human
+
+
+class Allocate(CellBehaviour):
+    """Say who does what; when the person has a share, wait for them to accept it.
+
+    SUCCESS when the person says yes (or has no share, or accepted the same share
+    before a replan); on "no", FAILURE with ``replan`` and ``roles`` = robot (the
+    robot then plans alone); FAILURE when nobody answers within ``answer_timeout_s``.
+    """
+
+    keys = ("plan", "accepted", "inbox", "roles", "replan", "failure")
+
+    def initialise(self) -> None:
+        plan: ExecPlan = self.bb.plan
+        text, self.share = describe_split(plan)
+        self.waiting_since: float | None = None
+        if not plan.steps:
+            return
+        why = f" ({plan.why})" if plan.why else ""
+        if not self.share or self.share == self.bb.accepted:
+            self.cell.say(f"{text}{why}.")
+            return
+        self.cell.say(f"{text}{why}. OK?", asked=True)
+        self.waiting_since = self.now()
+
+    def update(self) -> Status:
+        if self.waiting_since is None:
+            return Status.SUCCESS
+        while self.bb.inbox:
+            text, self.bb.inbox = self.bb.inbox[0], self.bb.inbox[1:]
+            intent = _yes_no(text)
+            if intent is Intent.YES:
+                self.bb.accepted = self.share
+                return Status.SUCCESS
+            if intent is Intent.NO:
+                if (self.bb.roles or self.cell.config.roles) != "robot":
+                    self.cell.say("All right, I will try to do it alone.")
+                    self.bb.roles, self.bb.replan = "robot", True
+                    return self.fail("the person declined their share; replanning robot-only")
+                return self.fail("the person declined")
+        if self.now() - self.waiting_since > self.cell.config.answer_timeout_s:
+            self.cell.say("I got no answer, so I stop this task.")
+            return self.fail(f"no answer within {self.cell.config.answer_timeout_s:.0f} s")
+        self.feedback_message = "waiting for the person to accept"
+        return Status.RUNNING
+
+
+def _yes_no(text: str) -> Intent | None:
+    from interaction.parser import parse
+
+    intent = parse(text).intent
+    return intent if intent in (Intent.YES, Intent.NO) else None
+
+
+class ReplanLoop(py_trees.decorators.Decorator):
+    """Run plan-and-execute again when it failed because the shelf changed.
+
+    RUNNING while retrying (``replan`` set by the failing step, at most
+    ``max_replans`` times); FAILURE otherwise; SUCCESS as the child.
+    """
+
+    def __init__(self, name: str, child: py_trees.behaviour.Behaviour, cell: Cell) -> None:
+        super().__init__(name=name, child=child)
+        self.cell = cell
+        self.bb = self.attach_blackboard_client(name=name)
+        self.bb.register_key("replan", access=py_trees.common.Access.WRITE)
+        self.attempts = 0
+
+    def initialise(self) -> None:
+        self.attempts = 0
+
+    def update(self) -> Status:
+        if self.decorated.status is Status.FAILURE:
+            if self.bb.replan and self.attempts < self.cell.config.max_replans:
+                self.bb.replan = False
+                self.attempts += 1
+                self.feedback_message = f"replanning ({self.attempts})"
+                self.decorated.stop(Status.INVALID)
+                return Status.RUNNING
+            return Status.FAILURE
+        return self.decorated.status
+
+
+class ReportDone(CellBehaviour):
+    """Say the task is done and record it. SUCCESS; clears ``goal`` and ``accepted``."""
+
+    keys = ("goal", "plan", "accepted", "roles")
+
+    def update(self) -> Status:
+        goal: Goal = self.bb.goal
+        plan: ExecPlan | None = self.bb.plan
+        if goal.kind == "clear":
+            text = "The shelf is clear."
+        elif plan is not None and not plan.steps:
+            text = f"Box {goal.target} is no longer on the shelf."
+        else:
+            text = f"Box {goal.target} is off the shelf."
+        self.cell.say(text)
+        _finish(self.cell, goal, "succeeded", None)
+        self.bb.goal, self.bb.accepted, self.bb.roles = None, None, None
+        return Status.SUCCESS
+
+
+class ReportFailure(CellBehaviour):
+    """Say why the task failed and record it. SUCCESS; clears the task's keys."""
+
+    keys = ("goal", "request", "failure", "accepted", "roles", "plan")
+
+    def update(self) -> Status:
+        reason = self.bb.failure or "unknown reason"
+        goal: Goal | None = self.bb.goal
+        if goal is not None:
+            _finish(self.cell, goal, "failed", reason)
+        else:
+            self.cell.outcome = {"state": "failed", "reason": reason, "t_s": self.now()}
+        self.bb.goal, self.bb.request, self.bb.failure = None, None, None
+        self.bb.accepted, self.bb.roles, self.bb.plan = None, None, None
+        return Status.SUCCESS
+
+
+def _finish(cell: Cell, goal: Goal, state: str, reason: str | None) -> None:
+    cell.outbox.put(
+        "/task",
+        {
+            "t_s": cell.clock.now(),
+            "task_id": goal.task_id,
+            "kind": goal.kind,
+            "target": goal.target,
+            "state": state,
+            "reason": reason,
+        },
+    )
+    cell.outcome = {"state": state, "reason": reason, "t_s": cell.clock.now(), "goal": goal}
+
+
+def face_of(scene: Scene, box_id: int) -> tuple[float, float, float]:
+    b = scene.box(box_id)
+    return (b.position[0], b.extent_y()[0], b.position[2])
+
+
+def x_extent(scene: Scene, box_id: int) -> tuple[float, float]:
+    return scene.box(box_id).extent_x()

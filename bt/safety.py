@@ -1,0 +1,166 @@
+"""Inputs and the safety guard: what runs first on every tick, above the mission.
+
+The guard is a priority branch: while any hazard is latched, the "safety stop"
+branch runs and the mission below it is interrupted (its running behaviours are
+terminated, which cancels their skills and stops the arm within the tick).
+Nothing moves again until a person resumes and every cause is gone.
+"""
+
+from __future__ import annotations
+
+import py_trees
+from py_trees.common import Status
+
+from bt.base import CellBehaviour
+from hal.errors import HalError
+from interaction.parser import parse
+from interaction.types import Intent
+
+
+class ReadInputs(CellBehaviour):
+    """Take what the person said or typed; act on stop and resume at once.
+
+    SUCCESS always. Writes ``inbox`` (other sentences, in order) and ``resume``.
+    "stop" (said, typed or the STOP button) latches the e-stop hazard.
+    """
+
+    keys = ("inbox", "resume")
+
+    def update(self) -> Status:
+        texts = [(u.text, "speech") for u in self.cell.rig.operator.heard()]
+        while not self.cell.inputs.empty():
+            kind, text = self.cell.inputs.get_nowait()
+            if kind == "stop":
+                self._stop("the STOP button")
+            elif kind == "resume":
+                self.bb.resume = True
+            else:
+                texts.append((text, "text"))
+        for text, source in texts:
+            self.cell.outbox.put(
+                "/dialogue",
+                {
+                    "t_s": self.now(),
+                    "kind": "heard",
+                    "text": text,
+                    "source": source,
+                    "latency_ms": None,
+                    "stt_ms": None,
+                    "llm_ms": None,
+                },
+            )
+            intent = parse(text).intent
+            if intent is Intent.STOP:
+                self._stop(f'"{text}"')
+            elif intent is Intent.RESUME:
+                self.bb.resume = True
+            else:
+                self.bb.inbox = [*self.bb.inbox, text]
+        return Status.SUCCESS
+
+    def _stop(self, why: str) -> None:
+        self.cell.rig.arm.stop()  # at once, before the guard's branch even runs
+        self.cell.hazards.raise_("estop", f"stop requested by {why}", self.now())
+
+
+class CheckHazards(CellBehaviour):
+    """Latch hazards: arm or suction fault, stale camera frames, unexpected box motion.
+
+    SUCCESS always (the guard acts on what this latched).
+    """
+
+    def update(self) -> Status:
+        cell, now = self.cell, self.now()
+        for kind, device in (("arm_fault", cell.rig.arm), ("vacuum_lost", cell.rig.suction)):
+            try:
+                device.check()
+            except HalError as e:
+                cell.hazards.raise_(kind, f"{type(e).__name__}: {e}", now)
+        age = cell.stream.age_s()
+        if age > cell.config.max_frame_age_s:
+            cell.hazards.raise_(
+                "stale_frame",
+                f"no new camera frame for {age:.1f} s ({cell.stream.last_error or 'no error'})",
+                now,
+            )
+        if cell.moved_boxes:
+            ids = ", ".join(map(str, cell.moved_boxes))
+            cell.hazards.raise_("unexpected_motion", f"box {ids} moved unexpectedly", now)
+        return Status.SUCCESS
+
+
+class HazardLatched(CellBehaviour):
+    """SUCCESS while any hazard is latched, else FAILURE (a condition)."""
+
+    def update(self) -> Status:
+        hazards = self.cell.hazards.active()
+        if not hazards:
+            return Status.FAILURE
+        self.feedback_message = "; ".join(h.message for h in hazards)
+        return Status.SUCCESS
+
+
+class SafeStop(CellBehaviour):
+    """Hold the cell still until a person resumes and every cause is gone.
+
+    RUNNING while stopped; SUCCESS once resumed (the mission then starts over from
+    recovery and perception). Reads and clears ``resume``. Each hazard goes to the
+    log as raised when the stop begins and cleared when resumed.
+    """
+
+    keys = ("resume",)
+
+    def initialise(self) -> None:
+        cell = self.cell
+        cell.rig.arm.stop()
+        active = cell.hazards.active()
+        for h in active:
+            cell.outbox.put(
+                "/faults",
+                {"t_s": h.t_s, "kind": h.kind, "message": h.message, "state": "raised"},
+            )
+        why = "; ".join(h.message for h in active)
+        cell.say(f"Stopped: {why}. Say resume when it is safe.")
+        self.bb.resume = False
+
+    def update(self) -> Status:
+        if not self.bb.resume:
+            self.feedback_message = "stopped; waiting for a person to resume"
+            return Status.RUNNING
+        self.bb.resume = False
+        left = self._clear_what_can_be_cleared()
+        if left:
+            self.cell.say(f"I cannot resume yet: {left}.")
+            return Status.RUNNING
+        self.cell.moved_boxes = []
+        self.cell.monitor.clear()
+        self.cell.say("Resuming.")
+        return Status.SUCCESS
+
+    def _clear_what_can_be_cleared(self) -> str:
+        cell, left = self.cell, []
+        for h in cell.hazards.active():
+            if h.kind == "stale_frame" and cell.stream.age_s() > cell.config.max_frame_age_s:
+                left.append("the camera still sends no new frames")
+                continue
+            if h.kind in ("arm_fault", "vacuum_lost"):
+                cell.rig.arm.reset_fault()  # a person's decision, taken by saying resume
+                cell.rig.suction.reset_fault()
+            cell.hazards.clear(h.kind)
+            cell.outbox.put(
+                "/faults",
+                {"t_s": self.now(), "kind": h.kind, "message": h.message, "state": "cleared"},
+            )
+        return "; ".join(left)
+
+
+def guard(
+    cell_stop: py_trees.behaviour.Behaviour,
+    mission: py_trees.behaviour.Behaviour,
+    condition: py_trees.behaviour.Behaviour,
+) -> py_trees.composites.Selector:
+    """The priority branch: the safety stop above the mission."""
+    stop = py_trees.composites.Sequence(
+        "safety stop", memory=False, children=[condition, cell_stop]
+    )
+    return py_trees.composites.Selector("guard", memory=False, children=[stop, mission])

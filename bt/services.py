@@ -1,0 +1,308 @@
+"""What the tree's behaviours lean on: workers, the camera stream, hazards, the outbox.
+
+- :class:`Workers` runs long work (perception, planning) off the tick: threads for
+  perception (the model releases the GIL), one spawned process for planning
+  (PyBullet holds the GIL, and the BRG forks its own workers). In *lockstep* mode
+  (simulated clock) every job also has a modelled latency in clock time: its result
+  is handed over when the clock has passed ``submit + latency_s`` and the job is
+  done; the runner waits for due jobs *between* ticks, so a simulated shift makes
+  the same decisions on every run however fast the machine is.
+- :class:`CameraStream` captures frames between ticks (on request, and every
+  ``monitor_period_s`` to watch the shelf), so no render or driver read happens
+  inside ``update()``.
+- :class:`Hazards` latches reasons to stop (e-stop, arm fault, stale frames,
+  unexpected box motion); only a person's resume clears them.
+- :class:`Outbox` collects what behaviours report (dialogue, tasks, work, plans)
+  for the recorder, which runs after the tick.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import multiprocessing
+import threading
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from hal.clock import Clock
+from hal.errors import CameraError, HalError
+from hal.interfaces import RGBDCamera
+from hal.types import Frame
+from sim.scene import Scene
+
+
+class Job:
+    """A piece of work started off the tick; poll ``ready()`` from ``update()``."""
+
+    def __init__(self, kind: str, future: cf.Future[Any], ready_at_s: float) -> None:
+        self.kind = kind
+        self.future = future
+        self.ready_at_s = ready_at_s
+        self.cancelled = False
+
+    def ready(self, now_s: float) -> bool:
+        return self.future.done() and now_s + 1e-9 >= self.ready_at_s
+
+    def result(self) -> Any:
+        """The job's value; re-raises the job's exception."""
+        return self.future.result()
+
+    def cancel(self) -> None:
+        self.cancelled = True
+        self.future.cancel()
+
+
+class Workers:
+    """Thread and process pools, with modelled latencies in lockstep mode."""
+
+    def __init__(self, clock: Clock, *, lockstep: bool) -> None:
+        self.clock = clock
+        self.lockstep = lockstep
+        self._threads = cf.ThreadPoolExecutor(max_workers=2, thread_name_prefix="shelfmate-job")
+        self._procs: cf.ProcessPoolExecutor | None = None
+        self._jobs: list[Job] = []
+        self._lock = threading.Lock()
+
+    def submit(
+        self,
+        kind: str,
+        fn: Callable[..., Any],
+        *args: Any,
+        latency_s: float,
+        process: bool = False,
+    ) -> Job:
+        pool: cf.Executor = self._process_pool() if process else self._threads
+        now = self.clock.now()
+        job = Job(kind, pool.submit(fn, *args), now + latency_s if self.lockstep else now)
+        with self._lock:
+            self._jobs.append(job)
+        return job
+
+    def _process_pool(self) -> cf.ProcessPoolExecutor:
+        if self._procs is None:
+            self._procs = cf.ProcessPoolExecutor(
+                max_workers=1, mp_context=multiprocessing.get_context("spawn")
+            )
+        return self._procs
+
+    def warm_up(self, fn: Callable[[], Any]) -> None:
+        """Start the planning process now (its imports take a second or two)."""
+        self._process_pool().submit(fn)
+
+    def barrier(self) -> None:
+        """Lockstep: wait for every job that is due by now (called between ticks)."""
+        if not self.lockstep:
+            return
+        now = self.clock.now()
+        with self._lock:
+            self._jobs = [j for j in self._jobs if not (j.future.done() or j.cancelled)]
+            due = [j for j in self._jobs if j.ready_at_s <= now + 1e-9]
+        cf.wait([j.future for j in due])
+
+    def busy(self) -> int:
+        with self._lock:
+            return sum(1 for j in self._jobs if not j.future.done())
+
+    def shutdown(self) -> None:
+        for j in self._jobs:
+            j.cancel()
+        self._threads.shutdown(wait=True, cancel_futures=True)
+        if self._procs is not None:
+            self._procs.shutdown(wait=True, cancel_futures=True)
+
+
+@dataclass
+class FrameTicket:
+    """A request for a fresh frame; filled between ticks."""
+
+    frame: Frame | None = None
+    error: str | None = None
+
+    @property
+    def done(self) -> bool:
+        return self.frame is not None or self.error is not None
+
+
+class CameraStream:
+    """Frames captured between ticks: on request, and periodically to watch the shelf."""
+
+    def __init__(self, camera: RGBDCamera, clock: Clock, *, monitor_period_s: float) -> None:
+        self.camera = camera
+        self.clock = clock
+        self.monitor_period_s = monitor_period_s
+        self.latest: Frame | None = None
+        self.last_ok_s: float = clock.now()
+        self.last_error: str | None = None
+        self._tickets: list[FrameTicket] = []
+        self._last_capture_s = -1e9
+        self._listeners: list[Callable[[Frame], None]] = []
+
+    def request(self) -> FrameTicket:
+        t = FrameTicket()
+        self._tickets.append(t)
+        return t
+
+    def on_frame(self, fn: Callable[[Frame], None]) -> None:
+        self._listeners.append(fn)
+
+    def age_s(self) -> float:
+        return self.clock.now() - self.last_ok_s
+
+    def service(self) -> None:
+        """Capture when asked or when the watch period is up (between ticks)."""
+        now = self.clock.now()
+        if not self._tickets and now - self._last_capture_s < self.monitor_period_s:
+            return
+        self._last_capture_s = now
+        try:
+            frame = self.camera.read()
+        except (CameraError, HalError) as e:
+            self.last_error = f"{type(e).__name__}: {e}"
+            for t in self._tickets:
+                t.error = self.last_error
+            self._tickets = []
+            return
+        if self.latest is not None and frame.seq == self.latest.seq:
+            self.last_error = "camera: no new frame (stream frozen)"
+        else:
+            self.latest, self.last_ok_s, self.last_error = frame, frame.t_s, None
+            for fn in self._listeners:
+                fn(frame)
+        for t in self._tickets:
+            t.frame = frame
+        self._tickets = []
+
+
+@dataclass(frozen=True)
+class Hazard:
+    kind: str  # estop | arm_fault | stale_frame | unexpected_motion | vacuum_lost
+    message: str
+    t_s: float
+
+
+class Hazards:
+    """Latched reasons to stop. Raising is idempotent per kind; clearing is a person's call."""
+
+    def __init__(self) -> None:
+        self._active: dict[str, Hazard] = {}
+        self._lock = threading.Lock()
+        self.raised_log: list[Hazard] = []
+
+    def raise_(self, kind: str, message: str, t_s: float) -> bool:
+        """Latch a hazard; True when it is new."""
+        with self._lock:
+            if kind in self._active:
+                return False
+            h = Hazard(kind, message, t_s)
+            self._active[kind] = h
+            self.raised_log.append(h)
+            return True
+
+    def active(self) -> list[Hazard]:
+        with self._lock:
+            return list(self._active.values())
+
+    def any(self) -> bool:
+        with self._lock:
+            return bool(self._active)
+
+    def clear(self, kind: str) -> None:
+        with self._lock:
+            self._active.pop(kind, None)
+
+
+@dataclass
+class Outbox:
+    """Events for the log, drained after each tick: (topic, payload) pairs."""
+
+    events: list[tuple[str, dict[str, Any]]] = field(default_factory=list)
+
+    def put(self, topic: str, payload: dict[str, Any]) -> None:
+        self.events.append((topic, payload))
+
+    def drain(self) -> list[tuple[str, dict[str, Any]]]:
+        out, self.events = self.events, []
+        return out
+
+
+class MotionMonitor:
+    """Watches the front faces of the boxes nobody is working on for unexpected motion.
+
+    The reference is the depth at each box's face region in the frame of the last
+    verified perception; a later frame whose median depth there differs by more
+    than ``threshold_m`` (or whose region lost most of its depth) flags the box.
+    Regions of boxes being worked on are skipped. The robot arm is not drawn in the
+    simulated camera; on a real cell the arm's silhouette would need masking too.
+    """
+
+    def __init__(self, threshold_m: float = 0.03) -> None:
+        self.threshold_m = threshold_m
+        self._ref: dict[int, tuple[npt.NDArray[np.bool_], float]] = {}
+
+    def set_reference(self, frame: Frame, scene: Scene) -> None:
+        self._ref = {}
+        for box in scene.boxes:
+            mask = face_mask(frame, box.position, box.size, box.extent_y()[0])
+            d = _median_depth(frame, mask)
+            if d is not None:
+                self._ref[box.id] = (mask, d)
+
+    def clear(self) -> None:
+        self._ref = {}
+
+    def moved(self, frame: Frame, ignore: set[int]) -> list[int]:
+        """Boxes whose face moved. Pixels now much nearer than the face are an occluder
+        in front of it (a box being pulled out, an arm) and are not counted; a face
+        hidden that way for the most part is not judged at all."""
+        out = []
+        for box_id, (mask, d_ref) in self._ref.items():
+            if box_id in ignore:
+                continue
+            vals = frame.depth_m[mask]
+            vals = vals[np.isfinite(vals) & (vals > d_ref - self.threshold_m)]
+            if vals.size < 0.3 * mask.sum():
+                continue  # mostly occluded
+            if abs(float(np.median(vals)) - d_ref) > self.threshold_m:
+                out.append(box_id)
+        return out
+
+
+def _median_depth(frame: Frame, mask: npt.NDArray[np.bool_]) -> float | None:
+    vals = frame.depth_m[mask]
+    vals = vals[np.isfinite(vals)]
+    if vals.size < max(20, 0.3 * mask.sum()):
+        return None
+    return float(np.median(vals))
+
+
+def face_mask(
+    frame: Frame,
+    centre_m: tuple[float, float, float],
+    size_m: tuple[float, float, float],
+    y_front_m: float,
+    shrink: float = 0.6,
+) -> npt.NDArray[np.bool_]:
+    """Pixels of the central part of a box's front face (a shrunken rectangle)."""
+    k = frame.intrinsics
+    T_cam_shelf = np.linalg.inv(frame.T_shelf_cam)
+    hx, hz = size_m[0] * shrink / 2, size_m[2] * shrink / 2
+    corners = np.array(
+        [
+            [centre_m[0] + sx * hx, y_front_m, centre_m[2] + sz * hz, 1.0]
+            for sx in (-1, 1)
+            for sz in (-1, 1)
+        ]
+    )
+    cam = (T_cam_shelf @ corners.T).T
+    u = k.fx * cam[:, 0] / cam[:, 2] + k.cx
+    v = k.fy * cam[:, 1] / cam[:, 2] + k.cy
+    mask = np.zeros((k.height, k.width), dtype=bool)
+    u0, u1 = int(max(0, np.floor(u.min()))), int(min(k.width, np.ceil(u.max())))
+    v0, v1 = int(max(0, np.floor(v.min()))), int(min(k.height, np.ceil(v.max())))
+    if u1 > u0 and v1 > v0:
+        mask[v0:v1, u0:u1] = True
+    return mask

@@ -1,0 +1,271 @@
+"""Executing a plan: one lane per agent, each a sequence of step behaviours.
+
+:class:`BuildExecution` turns the plan into a parallel of two lanes (robot,
+person) under the "execute" placeholder. A step waits until the steps it comes
+after are done and the other agent is working at least ``min_gap_m`` away, then
+runs: the robot through a skill, the person through the HAL's operator (asked,
+then polled). After each removal the shelf is perceived again and compared with
+what the plan expects; when it differs (a box moved, the person took another
+box) the step fails with ``replan`` set, and the mission plans again.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import py_trees
+from py_trees.common import Status
+
+from bt.base import CellBehaviour
+from bt.cell import Cell
+from bt.mission import PerceptionRun, face_of, publish_perception, x_extent
+from hal.errors import HalError
+from plan.schedule import x_gap_m
+from plan.tasks import ExecPlan, Step
+from sim.scene import Scene
+from skills import BoxTarget, extract_skill, stabilise_skill
+from skills import Status as SkillStatus
+from skills.base import Skill
+from skills.library import take_away_skill
+
+
+@dataclass
+class Board:
+    """Shared state of one execution: steps done, who works where, what is held."""
+
+    scene: Scene
+    done: set[int] = field(default_factory=set)
+    removed: set[int] = field(default_factory=set)
+    active: dict[str, int] = field(default_factory=dict)  # agent -> box
+    holding: dict[str, int] = field(default_factory=dict)  # agent -> box
+
+
+class StepBehaviour(CellBehaviour):
+    """One step of the plan.
+
+    RUNNING while waiting for its prerequisites or for room, and while working;
+    SUCCESS when done (and, for a removal, when the shelf looks as expected);
+    FAILURE with the reason (and ``replan`` when the shelf changed).
+    """
+
+    keys = ("scene", "replan", "failure")
+
+    def __init__(self, cell: Cell, step: Step, board: Board) -> None:
+        super().__init__(f"{step.agent} {step.action} box {step.box}", cell)
+        self.step = step
+        self.board = board
+        self.phase = "wait"
+        self.skill: Skill | None = None
+        self.run = PerceptionRun(cell)
+        self.t_start = 0.0
+
+    # --- the lifecycle ---------------------------------------------------------
+    def initialise(self) -> None:
+        self.phase = "wait"
+
+    def update(self) -> Status:
+        if self.phase == "wait":
+            blocker = self._blocker()
+            if blocker:
+                self.feedback_message = blocker
+                return Status.RUNNING
+            self.phase, self.t_start = "work", self.now()
+            self.board.active[self.step.agent] = self.step.box
+            self.cell.busy_boxes.add(self.step.box)
+            try:
+                self.begin()
+            except HalError as e:
+                return self._failed(f"{type(e).__name__}: {e}")
+        if self.phase == "work":
+            status, reason = self.progress()
+            if status is Status.RUNNING:
+                return status
+            self.board.active.pop(self.step.agent, None)
+            if status is Status.FAILURE:
+                return self._failed(reason or "failed")
+            self._work_log("done")
+            self.board.done.add(self.step.step_id)
+            if self.step.action != "extract":
+                return Status.SUCCESS
+            self.board.removed.add(self.step.box)
+            self.phase = "verify"
+            self.run.start()
+        return self._verify()
+
+    def terminate(self, new_status: Status) -> None:
+        if new_status is Status.INVALID:
+            if self.skill is not None:
+                self.skill.cancel()
+            self.run.cancel()
+            if self.phase == "work":
+                self._work_log("cancelled")
+        self.board.active.pop(self.step.agent, None)
+
+    # --- subclasses ------------------------------------------------------------
+    def begin(self) -> None:
+        raise NotImplementedError
+
+    def progress(self) -> tuple[Status, str | None]:
+        raise NotImplementedError
+
+    # --- helpers -----------------------------------------------------------------
+    def _blocker(self) -> str | None:
+        waiting = [s for s in self.step.after if s not in self.board.done]
+        if waiting:
+            return f"waiting for step {', '.join(map(str, waiting))}"
+        other = "human" if self.step.agent == "robot" else "robot"
+        box = self.board.active.get(other)
+        if box is not None and box in self.board.scene.ids():
+            gap = x_gap_m(
+                x_extent(self.board.scene, self.step.box), x_extent(self.board.scene, box)
+            )
+            if gap < self.cell.config.min_gap_m:
+                return f"waiting for room: the {other} works at box {box}"
+        return None
+
+    def _failed(self, reason: str) -> Status:
+        self._work_log("failed")
+        self.cell.busy_boxes.discard(self.step.box)
+        return self.fail(f"{self.name}: {reason}")
+
+    def _work_log(self, outcome: str) -> None:
+        self.cell.outbox.put(
+            "/work",
+            {
+                "t_s": self.now(),
+                "agent": self.step.agent,
+                "box": self.step.box,
+                "action": self.step.action,
+                "start_s": self.t_start,
+                "end_s": self.now(),
+                "outcome": outcome,
+            },
+        )
+
+    def _verify(self) -> Status:
+        if not self.run.poll(self.bb.scene):
+            self.feedback_message = "checking the shelf"
+            return Status.RUNNING
+        self.cell.busy_boxes.discard(self.step.box)
+        if self.run.error is not None:
+            return self.fail(f"{self.name}: {self.run.error}")
+        assert self.run.result is not None
+        perception, _ = self.run.result
+        publish_perception(self.cell, self.run.frame, perception)
+        problem = compare(
+            self.board.scene,
+            perception.scene,
+            removed=self.board.removed,
+            busy=set(self.board.active.values()) | set(self.board.holding.values()),
+            tolerance_m=self.cell.config.verify_tolerance_m,
+        )
+        self.bb.scene = perception.scene
+        if problem:
+            self.cell.say(f"The shelf is not as I planned ({problem}); I will plan again.")
+            self.bb.replan = True
+            return self.fail(f"shelf changed: {problem}")
+        return Status.SUCCESS
+
+
+def compare(
+    planned: Scene, seen: Scene, *, removed: set[int], busy: set[int], tolerance_m: float
+) -> str | None:
+    """How the seen shelf differs from the plan's expectation, or None."""
+    expected = {b.id: b for b in planned.boxes if b.id not in removed}
+    seen_ids = set(seen.ids())
+    missing = sorted(set(expected) - seen_ids - busy)
+    extra = sorted(seen_ids - set(expected) - busy)
+    if missing:
+        return f"box {', '.join(map(str, missing))} is gone"
+    if extra:
+        return f"I see a box I did not expect ({', '.join(map(str, extra))})"
+    for box_id, b in expected.items():
+        if box_id in busy or box_id not in seen_ids:
+            continue
+        d = sum((p - q) ** 2 for p, q in zip(b.position, seen.box(box_id).position, strict=True))
+        if d**0.5 > tolerance_m:
+            return f"box {box_id} moved {d**0.5 * 100:.0f} cm"
+    return None
+
+
+class RobotStep(StepBehaviour):
+    """The robot extracts (or takes away the box it holds) or stabilises a box."""
+
+    def begin(self) -> None:
+        cfg = self.cell.config.skills
+        target = BoxTarget.of(self.board.scene.box(self.step.box))
+        if self.step.action == "hold":
+            self.skill = stabilise_skill(self.cell.fx, target, cfg)
+        elif self.board.holding.get("robot") == self.step.box:
+            self.skill = take_away_skill(self.cell.fx, target, cfg)
+        else:
+            self.skill = extract_skill(self.cell.fx, target, cfg)
+        self.skill.start()
+
+    def progress(self) -> tuple[Status, str | None]:
+        assert self.skill is not None
+        p = self.skill.poll()
+        self.feedback_message = p.phase
+        if p.status is SkillStatus.RUNNING:
+            return Status.RUNNING, None
+        if p.status is SkillStatus.FAILURE:
+            return Status.FAILURE, p.reason
+        if self.step.action == "hold":
+            self.board.holding["robot"] = self.step.box
+        else:
+            self.board.holding.pop("robot", None)
+        return Status.SUCCESS, None
+
+
+class PersonStep(StepBehaviour):
+    """Ask the person to extract or hold a box, then follow their progress."""
+
+    def begin(self) -> None:
+        op = self.cell.rig.operator
+        at = face_of(self.board.scene, self.step.box)
+        verb = "hold" if self.step.action == "hold" else "take"
+        self.cell.say(f"Please {verb} box {self.step.box} now.")
+        self.n_done = len(op.state().done)
+        if self.step.action == "hold":
+            op.hold(self.step.box, at_m=at)
+        else:
+            op.extract(self.step.box, at_m=at)
+
+    def progress(self) -> tuple[Status, str | None]:
+        st = self.cell.rig.operator.state()
+        if len(st.done) <= self.n_done:
+            self.feedback_message = f"the person is on box {self.step.box}"
+            return Status.RUNNING, None
+        if self.step.action == "hold":
+            self.board.holding["human"] = self.step.box
+        else:
+            self.board.holding.pop("human", None)
+        return Status.SUCCESS, None
+
+
+class BuildExecution(CellBehaviour):
+    """Put the plan's lanes under the execute placeholder. SUCCESS."""
+
+    keys = ("plan", "scene")
+
+    def __init__(self, name: str, cell: Cell, placeholder: py_trees.composites.Sequence) -> None:
+        super().__init__(name, cell)
+        self.placeholder = placeholder
+
+    def update(self) -> Status:
+        plan: ExecPlan = self.bb.plan
+        board = Board(scene=self.bb.scene)
+        lanes = []
+        for agent, cls in (("robot", RobotStep), ("human", PersonStep)):
+            steps = [cls(self.cell, s, board) for s in plan.steps if s.agent == agent]
+            if steps:
+                lanes.append(py_trees.composites.Sequence(f"{agent} lane", True, steps))
+        self.placeholder.remove_all_children()
+        if lanes:
+            self.placeholder.add_child(
+                py_trees.composites.Parallel(
+                    "lanes", py_trees.common.ParallelPolicy.SuccessOnAll(), lanes
+                )
+            )
+        self.cell.busy_boxes.clear()
+        return Status.SUCCESS
