@@ -25,9 +25,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
 
-from mcap.exceptions import InvalidMagic, McapError
+from mcap.exceptions import EndOfFile, InvalidMagic, McapError, RecordLengthLimitExceeded
 from mcap.records import Channel, Footer, Message, Metadata, Schema
-from mcap.stream_reader import StreamReader
+from mcap.stream_reader import CRCValidationError, StreamReader
 
 from logbook import files
 from logbook.errors import LogReadError
@@ -147,8 +147,7 @@ def scan_segment(path: Path, info: SegmentInfo, index: int = 0) -> Iterator[RawM
                 info.truncated, info.error = True, f"bad magic after the footer: {e}"
                 return
             except _READ_ERRORS as e:
-                info.truncated = True
-                info.error = f"{type(e).__name__}: {e}" if str(e) else type(e).__name__
+                info.truncated, info.error = True, _why(e)
                 return
             seen_any = True
             if isinstance(record, Schema):
@@ -169,6 +168,16 @@ def scan_segment(path: Path, info: SegmentInfo, index: int = 0) -> Iterator[RawM
                     return
                 info.messages += 1
                 yield RawMessage(schemas.get(channel.schema_id), channel, record, index)
+
+
+def _why(e: BaseException) -> str:
+    """Where and why sequential reading stopped, in words."""
+    if isinstance(e, EndOfFile | struct.error | RecordLengthLimitExceeded):
+        return f"cut off: the file ends inside a record ({type(e).__name__})"
+    if isinstance(e, CRCValidationError):
+        return "cut off or damaged: a chunk fails its CRC"
+    text = str(e)
+    return f"damaged: {type(e).__name__}: {text}" if text else f"damaged: {type(e).__name__}"
 
 
 class LogReader:

@@ -90,7 +90,7 @@ class BlackboardPayload(TypedDict):
     tick: int
     t_s: float
     entries: list[BlackboardEntry]
-    dropped: int  # entries the activity stream dropped this tick (it was full)
+    overflow: bool  # the activity stream filled up this tick and dropped entries
 
 
 class ArmStatePayload(TypedDict):
@@ -303,7 +303,7 @@ SCHEMAS: dict[str, tuple[str, Schema]] = {
                     activity=_STR,
                 )
             ),
-            dropped=_INT,
+            overflow=_BOOL,
         ),
     ),
     ARM_STATE: (
