@@ -9,7 +9,7 @@ setup:
 	@bash scripts/setup.sh
 
 run: setup
-	$(BIN)/shelfmate world --seed 0 --boxes 12 --out out/scene-seed0.json --png out/view-seed0.png
+	$(BIN)/shelfmate demo --scenario all --seed 0
 
 check: setup
 	$(BIN)/ruff format --check .

@@ -23,6 +23,7 @@ from perception.pointing import PointingResult
 from plan.graph import PlanError
 from plan.tasks import ExecPlan, PlanRequest, make_plan
 from sim.scene import Scene
+from sim.twin import UnstableSceneError
 from skills import Status as SkillStatus
 from skills import retreat_home_skill, stow_skill
 from skills.base import Skill
@@ -190,17 +191,25 @@ class Perceive(CellBehaviour):
 
     SUCCESS with ``scene`` (ids following the previous scene), ``point`` and
     ``scene_fresh`` set; with ``reuse``, SUCCESS at once when the scene is still
-    fresh. FAILURE when no frame comes or perception fails.
+    fresh. With ``clear_view``, a frame in which the person's arm is seen is not
+    used: the person is asked to lower it and the shelf is looked at again.
+    FAILURE when no frame comes, perception fails, or the view stays blocked.
     """
 
     keys = ("scene", "scene_fresh", "point", "failure")
+    MAX_BLOCKED = 20
 
-    def __init__(self, name: str, cell: Cell, *, reuse: bool = False) -> None:
+    def __init__(
+        self, name: str, cell: Cell, *, reuse: bool = False, clear_view: bool = False
+    ) -> None:
         super().__init__(name, cell)
         self.reuse = reuse
+        self.clear_view = clear_view
         self.run = PerceptionRun(cell)
+        self.blocked = 0
 
     def initialise(self) -> None:
+        self.blocked = 0
         if not (self.reuse and self.bb.scene_fresh):
             self.run.start()
 
@@ -214,6 +223,15 @@ class Perceive(CellBehaviour):
             return self.fail(self.run.error)
         assert self.run.result is not None
         perception, pointing = self.run.result
+        if self.clear_view and perception.arm is not None:
+            self.blocked += 1
+            if self.blocked == 1:
+                self.cell.say("Please lower your arm so that I can see the shelf.")
+            if self.blocked > self.MAX_BLOCKED:
+                return self.fail("the view of the shelf stays blocked by an arm")
+            self.run.start()
+            self.feedback_message = "waiting for a clear view"
+            return Status.RUNNING
         publish_perception(self.cell, self.run.frame, perception)
         self.bb.scene, self.bb.scene_fresh = perception.scene, True
         self.bb.point = _point_of(pointing)
@@ -295,6 +313,8 @@ class Disambiguate(CellBehaviour):
     def _goal(self, kind: str, target: int | None, text: str) -> Status:
         goal = Goal(next(_task_ids), kind, target, text)
         self.bb.goal, self.bb.request = goal, None
+        self.bb.scene_fresh = False  # plan on a new look, without the pointing arm
+        self.cell.say("OK, I will clear the shelf." if target is None else f"OK, box {target}.")
         self.cell.outbox.put(
             "/task",
             {
@@ -349,7 +369,7 @@ class PlanTask(CellBehaviour):
     the reason when no collapse-free plan exists. Consumes ``scene_fresh``.
     """
 
-    keys = ("goal", "scene", "scene_fresh", "plan", "roles", "failure")
+    keys = ("goal", "scene", "scene_fresh", "plan", "roles", "replan", "failure")
 
     def initialise(self) -> None:
         goal, scene = self.bb.goal, self.bb.scene
@@ -386,6 +406,9 @@ class PlanTask(CellBehaviour):
         except PlanError as e:
             self.cell.say(f"I cannot do that safely: {e}.")
             return self.fail(f"no plan: {e}")
+        except UnstableSceneError as e:
+            self.bb.replan = True  # what was perceived cannot stand: look again
+            return self.fail(f"the perceived shelf is not stable: {e}")
         except Exception as e:  # noqa: BLE001 - a crashed planner ends the task, not the tree
             self.cell.say("My planner failed, so I stop this task.")
             return self.fail(f"planner failed: {type(e).__name__}: {e}")

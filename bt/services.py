@@ -18,6 +18,7 @@
 
 from __future__ import annotations
 
+import atexit
 import concurrent.futures as cf
 import multiprocessing
 import threading
@@ -56,6 +57,31 @@ class Job:
         self.future.cancel()
 
 
+_PLANNER: cf.ProcessPoolExecutor | None = None
+_PLANNER_LOCK = threading.Lock()
+
+
+def planner_pool() -> cf.ProcessPoolExecutor:
+    """The planning process, started once per program and shared by every cell."""
+    global _PLANNER  # noqa: PLW0603 - one planning process per program, by design
+    with _PLANNER_LOCK:
+        if _PLANNER is None:
+            _PLANNER = cf.ProcessPoolExecutor(
+                max_workers=1, mp_context=multiprocessing.get_context("spawn")
+            )
+            atexit.register(_PLANNER.shutdown, wait=False, cancel_futures=True)
+        return _PLANNER
+
+
+def reset_planner() -> None:
+    """Replace a broken planning process (it crashed) with a new one on next use."""
+    global _PLANNER  # noqa: PLW0603
+    with _PLANNER_LOCK:
+        if _PLANNER is not None:
+            _PLANNER.shutdown(wait=False, cancel_futures=True)
+        _PLANNER = None
+
+
 class Workers:
     """Thread and process pools, with modelled latencies in lockstep mode."""
 
@@ -63,7 +89,6 @@ class Workers:
         self.clock = clock
         self.lockstep = lockstep
         self._threads = cf.ThreadPoolExecutor(max_workers=2, thread_name_prefix="shelfmate-job")
-        self._procs: cf.ProcessPoolExecutor | None = None
         self._jobs: list[Job] = []
         self._lock = threading.Lock()
 
@@ -75,23 +100,17 @@ class Workers:
         latency_s: float,
         process: bool = False,
     ) -> Job:
-        pool: cf.Executor = self._process_pool() if process else self._threads
+        pool: cf.Executor = planner_pool() if process else self._threads
         now = self.clock.now()
-        job = Job(kind, pool.submit(fn, *args), now + latency_s if self.lockstep else now)
+        try:
+            future = pool.submit(fn, *args)
+        except cf.BrokenExecutor:
+            reset_planner()
+            future = planner_pool().submit(fn, *args)
+        job = Job(kind, future, now + latency_s if self.lockstep else now)
         with self._lock:
             self._jobs.append(job)
         return job
-
-    def _process_pool(self) -> cf.ProcessPoolExecutor:
-        if self._procs is None:
-            self._procs = cf.ProcessPoolExecutor(
-                max_workers=1, mp_context=multiprocessing.get_context("spawn")
-            )
-        return self._procs
-
-    def warm_up(self, fn: Callable[[], Any]) -> None:
-        """Start the planning process now (its imports take a second or two)."""
-        self._process_pool().submit(fn)
 
     def barrier(self) -> None:
         """Lockstep: wait for every job that is due by now (called between ticks)."""
@@ -111,8 +130,6 @@ class Workers:
         for j in self._jobs:
             j.cancel()
         self._threads.shutdown(wait=True, cancel_futures=True)
-        if self._procs is not None:
-            self._procs.shutdown(wait=True, cancel_futures=True)
 
 
 @dataclass

@@ -55,7 +55,7 @@ def build_tree(cell: Cell) -> py_trees.trees.BehaviourTree:
         "plan and execute",
         memory=True,
         children=[
-            Perceive("perceive again", cell, reuse=True),
+            Perceive("perceive again", cell, reuse=True, clear_view=True),
             PlanTask("plan", cell),
             Allocate("allocate roles", cell),
             BuildExecution("build execution", cell, execute),

@@ -123,9 +123,9 @@ def _pick_target(name: str, scene: Scene, rng: np.random.Generator) -> int | Non
             return b
         if name == "assist":
             s = assist_support(brg.graph, b)
-            if s is not None and not math.isinf(reach[s]):
-                if hold_outcome(scene, b, s, cfg) <= cfg.brg.move_threshold_m:
-                    return b
+            usable = s is not None and not math.isinf(reach[s])
+            if usable and hold_outcome(scene, b, s, cfg) <= cfg.brg.move_threshold_m:  # type: ignore[arg-type]
+                return b
     return None
 
 
@@ -219,10 +219,7 @@ def run_scenario(
     collapses = len(fell) + len(moved)
     outcome = cell.outcome or {"state": "timeout", "reason": f"no end within {max_s:.0f} s"}
     gone = {d.box_id for d in departures if d.by in ("robot", "person")}
-    if sc.target is None:
-        done = not remaining
-    else:
-        done = sc.target in gone
+    done = not remaining if sc.target is None else sc.target in gone
     t_request = sc.script.request_at_s
     t_end = float(outcome.get("t_s", max_s))
     said = [u.text for u in op_state.told]

@@ -1,0 +1,172 @@
+"""`shelfmate demo` (the paper's three scenarios on the simulated cell) and `eval demo`."""
+
+from __future__ import annotations
+
+import argparse
+import multiprocessing
+from typing import Any
+
+from station.commands import SubParsers, group
+
+
+def register(sub: SubParsers) -> None:
+    d = sub.add_parser("demo", help="run a collaborative scenario on the simulated cell")
+    d.add_argument(
+        "--scenario",
+        choices=("extract", "clear", "assist", "all"),
+        default="all",
+        help="which scenario (default: all three, one after the other)",
+    )
+    d.add_argument("--seed", type=int, default=0, help="scenario seed (default 0)")
+    d.add_argument("--boxes", type=int, default=10, help="boxes on the shelf (default 10)")
+    d.add_argument(
+        "--no-compare",
+        action="store_true",
+        help="clear: skip the robot-only and human-only runs of the same seed",
+    )
+    d.add_argument("--json", action="store_true", help="print one JSON object")
+    d.set_defaults(func=run_demo_cmd)
+
+    e = group(sub, "eval", "evaluations against the issue targets")
+    ed = e.add_parser("demo", help="success rate of the scenarios over many seeds")
+    ed.add_argument("--scenarios", default="extract,clear,assist")
+    ed.add_argument("--seeds", default="0-49", help="seed range A-B or list (default 0-49)")
+    ed.add_argument("--boxes", type=int, default=10)
+    ed.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    ed.add_argument("--json", action="store_true", help="print one JSON object")
+    ed.set_defaults(func=run_eval_demo)
+
+
+def _seeds(text: str) -> list[int]:
+    try:
+        if "-" in text:
+            a, b = (int(v) for v in text.split("-", 1))
+            return list(range(a, b + 1))
+        return [int(v) for v in text.split(",") if v]
+    except ValueError as e:
+        raise ValueError(f"--seeds must be A-B or a comma list, got {text!r}") from e
+
+
+def run_demo_cmd(args: argparse.Namespace) -> dict[str, Any]:
+    from perception.perceive import Perceiver
+    from station.scenarios import SCENARIOS, make_scenario, run_demo
+
+    names = list(SCENARIOS) if args.scenario == "all" else [args.scenario]
+    perceiver = Perceiver()
+    results = []
+    for name in names:
+        if not args.json:
+            sc = make_scenario(name, args.seed, boxes=args.boxes)
+            print(f"== {name} (seed {args.seed}): {sc.describe}")
+        r = run_demo(
+            name, args.seed, perceiver=perceiver, compare=not args.no_compare, boxes=args.boxes
+        )
+        if not args.json:
+            _print_result(r.to_json())
+        results.append(r.to_json())
+    if len(results) == 1:
+        return results[0]
+    return {"scenarios": results}
+
+
+def _print_result(r: dict[str, Any]) -> None:
+    for text in r["heard"]:
+        print(f'  person: "{text}"')
+    for text in r["said"]:
+        print(f'  robot:  "{text}"')
+    for w in r["work"]:
+        if w["outcome"] == "done":
+            who = "robot " if w["agent"] == "robot" else "person"
+            print(
+                f"  {who} {w['action']:7s} box {w['box']:2d}  "
+                f"{w['start_s']:6.1f} - {w['end_s']:6.1f} s"
+            )
+    verdict = "SUCCESS" if r["success"] else f"FAILED ({r['reason'] or 'see above'})"
+    print(
+        f"  {verdict}: {r['collapses']} collapses; boxes robot {r['boxes']['robot']}, "
+        f"person {r['boxes']['human']}; {r['questions_asked']} questions; "
+        f"{r['makespan_s']:.1f} s from request to done"
+    )
+    if r["robot_only_s"] is not None:
+        print(
+            f"  same shelf: robot alone {r['robot_only_s']:.1f} s, "
+            f"person alone {r['human_only_s']:.1f} s"
+        )
+    print(f"  {r['ticks']} ticks at 10 Hz, p99 tick {r['tick_p99_ms']:.1f} ms")
+    if r.get("log"):
+        print(f"  log: {r['log']}")
+
+
+_PERCEIVER: Any = None
+
+
+def _one(job: tuple[str, int, int]) -> dict[str, Any]:
+    from perception.perceive import Perceiver
+    from station.scenarios import run_demo
+
+    global _PERCEIVER  # noqa: PLW0603 - one model per worker process
+    if _PERCEIVER is None:
+        _PERCEIVER = Perceiver()
+    name, seed, boxes = job
+    try:
+        r = run_demo(name, seed, perceiver=_PERCEIVER, boxes=boxes).to_json()
+    except Exception as e:  # noqa: BLE001 - a crash is a failed seed, reported with its reason
+        return {
+            "scenario": name,
+            "seed": seed,
+            "success": False,
+            "collapses": 0,
+            "reason": f"crashed: {type(e).__name__}: {e}",
+            "tick_p99_ms": 0.0,
+            "makespan_s": 0.0,
+            "robot_only_s": None,
+            "human_only_s": None,
+        }
+    return {k: v for k, v in r.items() if k not in ("said", "heard", "work")}
+
+
+def run_eval_demo(args: argparse.Namespace) -> dict[str, Any]:
+    from tqdm import tqdm
+
+    names = [n for n in args.scenarios.split(",") if n]
+    jobs = [(n, s, args.boxes) for n in names for s in _seeds(args.seeds)]
+    ctx = multiprocessing.get_context("spawn")
+    with ctx.Pool(max(1, args.jobs)) as pool:
+        rows = list(
+            tqdm(
+                pool.imap(_one, jobs), total=len(jobs), desc="eval demo", disable=args.json or None
+            )
+        )
+    summary: dict[str, Any] = {}
+    for n in names:
+        rs = [r for r in rows if r["scenario"] == n]
+        ok = [r for r in rs if r["success"]]
+        entry: dict[str, Any] = {
+            "runs": len(rs),
+            "success_rate": round(len(ok) / len(rs), 3) if rs else 0.0,
+            "collapses": sum(r["collapses"] for r in rs),
+            "tick_p99_ms_max": round(max((r["tick_p99_ms"] for r in rs), default=0.0), 2),
+            "failed": [{"seed": r["seed"], "reason": r["reason"]} for r in rs if not r["success"]],
+        }
+        if n == "clear":
+            pairs = [r for r in rs if r["human_only_s"]]
+            wins = [r for r in pairs if r["makespan_s"] < r["human_only_s"]]
+            entry["beats_human_only"] = f"{len(wins)}/{len(pairs)}"
+            if pairs:
+                ratios = sorted(r["makespan_s"] / r["human_only_s"] for r in pairs)
+                entry["makespan_over_human_only_median"] = round(ratios[len(ratios) // 2], 3)
+                entry["makespan_over_human_only_max"] = round(ratios[-1], 3)
+        summary[n] = entry
+    if not args.json:
+        for n, e in summary.items():
+            line = (
+                f"{n}: {e['success_rate'] * 100:.0f}% of {e['runs']} seeds, "
+                f"{e['collapses']} collapses, worst tick p99 {e['tick_p99_ms_max']} ms"
+            )
+            if "beats_human_only" in e:
+                ratio = e.get("makespan_over_human_only_median")
+                line += f"; beats human-only on {e['beats_human_only']} (median ratio {ratio})"
+            print(line)
+            for f in e["failed"]:
+                print(f"  seed {f['seed']}: {f['reason']}")
+    return {"summary": summary, "runs": rows}

@@ -1,0 +1,95 @@
+"""Skills on the simulated HAL: each verifies its effect and fails with a reason."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+
+import pytest
+
+from hal.factory import DeviceSpec, Rig, RigConfig, create_rig
+from sim.generator import generate_scene
+from sim.scene import Scene
+from skills import BoxTarget, Progress, Skill, Status, extract_skill, stabilise_skill
+from skills.base import Effectors
+
+
+def _run(rig: Rig, skill: Skill, max_ticks: int = 600) -> Progress:
+    skill.start()
+    for _ in range(max_ticks):
+        p = skill.poll()
+        if p.status is not Status.RUNNING:
+            return p
+        rig.clock.advance(0.1)  # type: ignore[attr-defined]
+    raise AssertionError("skill did not end")
+
+
+@pytest.fixture
+def scene() -> Scene:
+    return generate_scene(3, 4)
+
+
+@pytest.fixture
+def rig(scene: Scene) -> Iterator[Rig]:
+    with create_rig(RigConfig(), scene=scene) as r:
+        yield r
+
+
+def _top(scene: Scene) -> int:
+    return max(scene.boxes, key=lambda b: b.top_z).id
+
+
+def test_extract_skill_takes_the_box_to_the_drop_zone(rig: Rig, scene: Scene) -> None:
+    box = _top(scene)
+    p = _run(rig, extract_skill(Effectors(rig.arm, rig.suction), BoxTarget.of(scene.box(box))))
+    assert p.status is Status.SUCCESS, p.reason
+    rig.clock.advance(0.5)  # type: ignore[attr-defined]
+    rig.arm.state()
+    assert rig.runtime is not None
+    assert [(d.box_id, d.by) for d in rig.runtime.departures] == [(box, "robot")]
+
+
+def test_extract_skill_fails_with_a_reason_when_no_box_is_at_the_face(
+    rig: Rig, scene: Scene
+) -> None:
+    b = scene.box(_top(scene))
+    ghost = BoxTarget(99, (b.position[0], b.extent_y()[0] - 0.15, b.position[2]), 0.2)
+    p = _run(rig, extract_skill(Effectors(rig.arm, rig.suction), ghost))
+    assert p.status is Status.FAILURE
+    assert p.reason is not None
+    assert "no vacuum at the face of box 99" in p.reason
+    assert not rig.arm.state().moving
+
+
+def test_protective_stop_mid_extraction_fails_the_skill_and_stops_the_arm(scene: Scene) -> None:
+    cfg = RigConfig(arm=DeviceSpec(settings={"protective_stop_after_motions": 1}))
+    with create_rig(cfg, scene=scene) as rig:
+        skill = extract_skill(Effectors(rig.arm, rig.suction), BoxTarget.of(scene.box(_top(scene))))
+        p = _run(rig, skill)
+        assert p.status is Status.FAILURE
+        assert p.reason is not None
+        assert "ProtectiveStop" in p.reason
+        assert not rig.arm.state().moving
+
+
+def test_stabilise_skill_ends_holding_the_box(rig: Rig, scene: Scene) -> None:
+    box = _top(scene)
+    p = _run(rig, stabilise_skill(Effectors(rig.arm, rig.suction), BoxTarget.of(scene.box(box))))
+    assert p.status is Status.SUCCESS, p.reason
+    st = rig.suction.state()
+    assert st.holding
+    assert st.held_box == box
+
+
+def test_cancel_stops_the_arm_at_once_and_keeps_the_vacuum(rig: Rig, scene: Scene) -> None:
+    skill = extract_skill(Effectors(rig.arm, rig.suction), BoxTarget.of(scene.box(_top(scene))))
+    skill.start()
+    for _ in range(40):
+        skill.poll()
+        rig.clock.advance(0.1)  # type: ignore[attr-defined]
+    assert rig.arm.state().moving
+    skill.cancel()
+    before = rig.arm.state().tcp.position_m
+    rig.clock.advance(1.0)  # type: ignore[attr-defined]
+    assert rig.arm.state().tcp.position_m == before
+    assert skill.poll().status is Status.FAILURE
+    assert rig.suction.state().vacuum_on

@@ -1,0 +1,170 @@
+"""The tree: guard and replan branches with scripted children, and the scenarios end to end."""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import replace
+
+import py_trees
+import pytest
+from py_trees.common import Status
+
+from bt.base import reset_blackboard
+from bt.cell import Cell, CellConfig
+from bt.mission import ReplanLoop
+from bt.runner import Runner, TickInfo
+from bt.safety import HazardLatched, ReadInputs, SafeStop, guard
+from hal.factory import RigConfig, create_rig
+from perception.perceive import Perceiver
+from sim.generator import generate_scene
+from station.scenarios import make_scenario, run_scenario
+
+
+@pytest.fixture
+def cell(perceiver: Perceiver) -> Iterator[Cell]:
+    with create_rig(RigConfig(), scene=generate_scene(1, 3)) as rig:
+        c = Cell(rig, CellConfig(), perceiver)
+        reset_blackboard()
+        yield c
+        c.close()
+        py_trees.blackboard.Blackboard.clear()
+
+
+def _queue(*statuses: Status) -> py_trees.behaviours.StatusQueue:
+    return py_trees.behaviours.StatusQueue("mission", list(statuses), eventually=statuses[-1])
+
+
+def test_guard_interrupts_the_mission_while_a_hazard_is_latched(cell: Cell) -> None:
+    mission = _queue(Status.RUNNING, Status.RUNNING, Status.RUNNING)
+    root = py_trees.composites.Sequence(
+        "root",
+        memory=False,
+        children=[
+            ReadInputs("inputs", cell),
+            guard(SafeStop("stop", cell), mission, HazardLatched("hazard?", cell)),
+        ],
+    )
+    tree = py_trees.trees.BehaviourTree(root)
+    tree.tick()
+    assert mission.status is Status.RUNNING
+    cell.press_stop()
+    tree.tick()
+    assert mission.status == Status.INVALID  # type: ignore[comparison-overlap]
+    assert root.tip() is not None
+    assert root.tip().name == "stop"
+    for _ in range(5):
+        tree.tick()
+        assert mission.status is Status.INVALID  # nothing resumes by itself
+    cell.press_resume()
+    tree.tick()  # the stop branch ends
+    tree.tick()
+    assert mission.status is Status.RUNNING
+    told = [u.text for u in cell.rig.operator.state().told]
+    assert any(t.startswith("Stopped: stop requested") for t in told)
+    assert "Resuming." in told
+
+
+def test_replan_loop_retries_only_when_the_shelf_changed(cell: Cell) -> None:
+    child = _queue(Status.FAILURE, Status.SUCCESS)
+    loop = ReplanLoop("loop", child, cell)
+    tree = py_trees.trees.BehaviourTree(loop)
+    bb = py_trees.blackboard.Client(name="test")
+    bb.register_key("replan", access=py_trees.common.Access.WRITE)
+    bb.replan = True
+    tree.tick()
+    assert loop.status is Status.RUNNING
+    assert bb.replan is False
+    tree.tick()
+    assert loop.status == Status.SUCCESS  # type: ignore[comparison-overlap]
+
+    plain_failure = ReplanLoop("loop2", _queue(Status.FAILURE), cell)
+    tree2 = py_trees.trees.BehaviourTree(plain_failure)
+    tree2.tick()
+    assert plain_failure.status is Status.FAILURE
+
+
+@pytest.mark.parametrize("name", ["extract", "clear", "assist"])
+def test_scenario_succeeds_end_to_end_without_collapse(name: str, perceiver: Perceiver) -> None:
+    sc = make_scenario(name, 1)
+    r = run_scenario(sc, perceiver=perceiver, max_s=300)
+    assert r.success, (r.reason, r.said)
+    assert r.collapses == 0
+    assert r.boxes["robot"] + r.boxes["human"] >= 2
+
+
+def test_estop_mid_extraction_stops_within_one_tick_and_waits_for_resume(
+    perceiver: Perceiver,
+) -> None:
+    sc = make_scenario("extract", 1)
+    sc = replace(sc, script=replace(sc.script, resume_after_s=5.0))
+    seen: dict[str, object] = {}
+
+    def hook(cell: Cell, runner: Runner) -> None:
+        def on_tick(tree: py_trees.trees.BehaviourTree, info: TickInfo) -> None:
+            arm = cell.rig.arm.state()
+            if "stop_tick" not in seen and arm.moving and cell.busy_boxes:
+                cell.press_stop()
+                seen["stop_tick"] = info.tick
+            elif seen.get("stop_tick") == info.tick - 1:
+                seen["moving_after_one_tick"] = arm.moving
+                seen["tcp"] = arm.tcp.position_m
+            elif "tcp" in seen and "resumed" not in seen:
+                if cell.hazards.any():
+                    assert arm.tcp.position_m == seen["tcp"], "the arm moved while stopped"
+                else:
+                    seen["resumed"] = info.tick
+
+        runner.add_handler(on_tick)
+
+    r = run_scenario(sc, perceiver=perceiver, max_s=300, hooks=[hook])
+    assert seen["moving_after_one_tick"] is False
+    assert "resumed" in seen
+    assert r.success, (r.reason, r.said)
+    assert any(t.startswith("Stopped:") for t in r.said)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="known defect: after the unplanned removal the perceived shelf of this seed is not "
+    "physically stable, so planning fails on every new look (perception, issue 3)",
+)
+def test_person_taking_another_box_makes_the_robot_replan(perceiver: Perceiver) -> None:
+    sc = make_scenario("clear", 1)
+    sc = replace(sc, script=replace(sc.script, wrong_box=True, resume_after_s=3.0))
+    r = run_scenario(sc, perceiver=perceiver, max_s=400)
+    # Seen either by the check after the removal or, first, by the watch for unexpected
+    # motion (a stop the person resumes from): both end in a new plan on a new look.
+    assert any("plan again" in t or "moved unexpectedly" in t for t in r.said), r.said
+    assert r.success, (r.reason, r.said)
+    assert r.collapses == 0
+
+
+def test_a_person_who_never_answers_times_the_task_out(perceiver: Perceiver) -> None:
+    sc = make_scenario("clear", 1)
+    sc = replace(sc, script=replace(sc.script, accept="silent"))
+    r = run_scenario(sc, perceiver=perceiver, max_s=120)
+    assert not r.success
+    assert r.reason is not None
+    assert "no answer" in r.reason
+    assert r.boxes == {"robot": 0, "human": 0}
+
+
+def test_frozen_camera_stops_motion_with_a_stale_frame_fault(perceiver: Perceiver) -> None:
+    sc = make_scenario("extract", 1)
+    sc = replace(sc, hal_settings={"camera": {"freeze_after_frames": 6}})
+    r = run_scenario(sc, perceiver=perceiver, max_s=60)
+    assert not r.success
+    assert any("no new camera frame" in t for t in r.said), r.said
+
+
+def test_rig_without_script_waits_for_a_request(cell: Cell) -> None:
+    from bt.tree import build_tree
+
+    runner = Runner(cell, build_tree(cell))
+    for _ in range(10):
+        runner.tick_once()
+        cell.rig.clock.advance(0.1)  # type: ignore[attr-defined]
+    tip = runner.tree.root.tip()
+    assert tip is not None
+    assert tip.name == "await request"
+    assert cell.rig.arm.state().moving is False
