@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import multiprocessing
+import json
+import subprocess
+import sys
 from typing import Any
 
 from station.commands import SubParsers, group
@@ -34,6 +36,7 @@ def register(sub: SubParsers) -> None:
     ed.add_argument("--boxes", type=int, default=10)
     ed.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     ed.add_argument("--json", action="store_true", help="print one JSON object")
+    ed.add_argument("--worker", default="", help=argparse.SUPPRESS)
     ed.set_defaults(func=run_eval_demo)
 
 
@@ -100,6 +103,42 @@ def _print_result(r: dict[str, Any]) -> None:
 _PERCEIVER: Any = None
 
 
+def _run_workers(jobs: list[str], n: int, boxes: int, *, progress: bool) -> list[dict[str, Any]]:
+    """Run the jobs in ``n`` worker processes (each loads the model once)."""
+    from tqdm import tqdm
+
+    chunks = [jobs[i::n] for i in range(n) if jobs[i::n]]
+    procs = [
+        subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "station.cli",
+                "eval",
+                "demo",
+                "--boxes",
+                str(boxes),
+                "--worker",
+                ",".join(chunk),
+                "--json",
+            ],
+            stdout=subprocess.PIPE,
+            text=True,
+        )
+        for chunk in chunks
+    ]
+    rows: list[dict[str, Any]] = []
+    with tqdm(total=len(jobs), desc="eval demo", disable=not progress or None) as bar:
+        for p in procs:
+            assert p.stdout is not None
+            for line in p.stdout:
+                if line.startswith("{") and '"scenario"' in line:
+                    rows.append(json.loads(line))
+                    bar.update(1)
+            p.wait()
+    return rows
+
+
 def _one(job: tuple[str, int, int]) -> dict[str, Any]:
     from perception.perceive import Perceiver
     from station.scenarios import run_demo
@@ -126,17 +165,14 @@ def _one(job: tuple[str, int, int]) -> dict[str, Any]:
 
 
 def run_eval_demo(args: argparse.Namespace) -> dict[str, Any]:
-    from tqdm import tqdm
-
     names = [n for n in args.scenarios.split(",") if n]
-    jobs = [(n, s, args.boxes) for n in names for s in _seeds(args.seeds)]
-    ctx = multiprocessing.get_context("spawn")
-    with ctx.Pool(max(1, args.jobs)) as pool:
-        rows = list(
-            tqdm(
-                pool.imap(_one, jobs), total=len(jobs), desc="eval demo", disable=args.json or None
-            )
-        )
+    jobs = [f"{n}:{s}" for n in names for s in _seeds(args.seeds)]
+    if args.worker:  # a worker process: run these jobs here, one JSON line each
+        for job in args.worker.split(","):
+            name, seed = job.split(":")
+            print(json.dumps(_one((name, int(seed), args.boxes))), flush=True)
+        return {}
+    rows = _run_workers(jobs, max(1, args.jobs), args.boxes, progress=not args.json)
     summary: dict[str, Any] = {}
     for n in names:
         rs = [r for r in rows if r["scenario"] == n]
