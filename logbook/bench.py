@@ -70,7 +70,7 @@ class _Check(py_trees.behaviour.Behaviour):
 
 
 def bench_tree() -> py_trees.trees.BehaviourTree:
-    """A 30-node tree shaped like a shift: safety checks in parallel with a mission."""
+    """A 24-node tree shaped like a shift: safety checks in parallel with a mission."""
     safety = py_trees.composites.Sequence(
         "safety",
         memory=False,

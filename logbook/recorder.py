@@ -1,9 +1,9 @@
 """The MCAP recorder: JSON topics, camera images and 3-D scenes, crash-safe and rotated.
 
-Threads: the caller's thread does only cheap work (validate, serialise JSON, copy an
-image) and puts the message on a queue; one writer thread owns the MCAP file, encodes
-images (JPEG / 16-bit PNG; OpenCV releases the GIL), builds Foxglove messages and writes.
-Any thread may call the ``write*`` methods.
+Threads: the caller's thread does only cheap work (validate, serialise JSON, keep a
+reference to an image) and puts the message on a queue; one writer thread owns the MCAP
+file, encodes images (JPEG / 16-bit PNG; OpenCV releases the GIL), builds Foxglove
+messages and writes. Any thread may call the ``write*`` methods.
 
 Crash safety (``kill -9`` loses at most ``flush_interval_s`` plus a tick of data):
 
@@ -39,6 +39,7 @@ import json
 import math
 import os
 import queue
+import sys
 import threading
 import time
 from collections import Counter
@@ -251,6 +252,7 @@ class Recorder:
         self.stem = self._choose_stem()
         self._schemas: dict[str, tuple[str, str, bytes]] = {}
         self._registry_lock = threading.Lock()
+        self._stats_lock = threading.Lock()
         self._queue: queue.SimpleQueue[_Item] = queue.SimpleQueue()
         self._pending_images = 0
         self._images_dropped = 0
@@ -275,7 +277,7 @@ class Recorder:
         self._open_segment()
         self._thread = threading.Thread(target=self._run, name="logbook-writer", daemon=True)
         self._thread.start()
-        atexit.register(self.close)
+        atexit.register(self._close_at_exit)
 
     @classmethod
     def open(cls, path: str | Path, **settings: Any) -> Recorder:
@@ -335,14 +337,19 @@ class Recorder:
         t_s: float,
         *,
         frame_id: str = "camera",
-        copy: bool = True,
+        copy: bool = False,
     ) -> bool:
         """Record an image as ``foxglove.CompressedImage``; encoded on the writer thread.
 
         Args:
             image: (H, W, 3) uint8 RGB -> JPEG; (H, W) float depth in metres or uint16
                 millimetres -> 16-bit PNG of millimetres (NaN -> 0).
-            copy: copy the array (pass False only for arrays nobody will modify).
+            copy: copy the array now. By default the recorder keeps a reference until
+                its writer thread has encoded the image (within ``flush_interval_s``), so
+                the caller must not modify the array afterwards (HAL frames never are);
+                pass True for a buffer that is reused. A copy costs the calling thread
+                more than the copy itself: NumPy releases the GIL while copying, and
+                getting it back from the busy writer thread can take milliseconds.
 
         Returns:
             False when the image was dropped because too many wait for the writer.
@@ -417,8 +424,10 @@ class Recorder:
         if self._file is not None and self._segments:
             with contextlib.suppress(OSError):
                 size += self._segments[-1].stat().st_size
+        with self._stats_lock:
+            counts = dict(self._counts)
         return RecorderStats(
-            messages=dict(self._counts),
+            messages=counts,
             segments=list(self._segments),
             bytes_written=size,
             flushes=self._flushes,
@@ -436,10 +445,16 @@ class Recorder:
         if self._closed:
             return
         self._closed = True
-        atexit.unregister(self.close)
+        atexit.unregister(self._close_at_exit)
         self._queue.put(_Item(_STOP))
         self._thread.join(timeout_s)
         self._raise_failure()
+
+    def _close_at_exit(self) -> None:
+        try:
+            self.close()
+        except RecorderFailedError as e:
+            print(f"shelfmate logbook: {e}", file=sys.stderr)
 
     def __enter__(self) -> Recorder:
         return self
@@ -671,7 +686,8 @@ class Recorder:
             publish_time=item.pub_ns,
             sequence=self._sequence[item.topic],
         )
-        self._counts[item.topic] += 1
+        with self._stats_lock:
+            self._counts[item.topic] += 1
         self._segment_messages += 1
         self._pending_bytes += len(data) + 40
 

@@ -45,8 +45,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         now = time.monotonic()
         if frame_period is not None and now >= next_frame:
             t = time.time()
-            rec.write_image(topics.CAMERA_COLOR, color, t, copy=False)
-            rec.write_image(topics.CAMERA_DEPTH, depth, t, copy=False)
+            rec.write_image(topics.CAMERA_COLOR, color, t)
+            rec.write_image(topics.CAMERA_DEPTH, depth, t)
             next_frame += frame_period
         if not ready:
             rec.flush()

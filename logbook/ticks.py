@@ -77,14 +77,25 @@ class TickRecorder:
         self._tick_started: float | None = None
         self._next_t_s: float | None = None
         self._next_duration_ms: float | None = None
+        self._enabled_stream = False
         if blackboard:
-            _enable_activity_stream()
+            self._enabled_stream = _enable_activity_stream()
 
     # --- wiring --------------------------------------------------------------------
     def attach(self, tree: py_trees.trees.BehaviourTree) -> None:
         """Add the pre-tick stopwatch and the post-tick recorder to the tree."""
         tree.add_pre_tick_handler(self.pre_tick)
         tree.add_post_tick_handler(self)
+
+    def detach(self, tree: py_trees.trees.BehaviourTree) -> None:
+        """Remove the handlers; disable the activity stream if this recorder enabled it."""
+        if self.pre_tick in tree.pre_tick_handlers:
+            tree.pre_tick_handlers.remove(self.pre_tick)
+        if self in tree.post_tick_handlers:
+            tree.post_tick_handlers.remove(self)
+        if self._enabled_stream:
+            py_trees.blackboard.Blackboard.disable_activity_stream()
+            self._enabled_stream = False
 
     def set_tick_info(self, t_s: float | None = None, duration_ms: float | None = None) -> None:
         """Stamp the next recorded tick (call before ``tree.tick()``).
@@ -169,7 +180,7 @@ class TickRecorder:
     def _record_blackboard(self, n: int, t_s: float) -> None:
         stream = py_trees.blackboard.Blackboard.activity_stream
         if stream is None:  # Blackboard.clear() deletes the stream; bring it back
-            _enable_activity_stream()
+            self._enabled_stream = _enable_activity_stream() or self._enabled_stream
             return
         items = stream.data
         if not items:
@@ -207,6 +218,9 @@ def _preorder(root: py_trees.behaviour.Behaviour) -> list[py_trees.behaviour.Beh
     return out
 
 
-def _enable_activity_stream() -> None:
-    if py_trees.blackboard.Blackboard.activity_stream is None:
-        py_trees.blackboard.Blackboard.enable_activity_stream(maximum_size=ACTIVITY_STREAM_SIZE)
+def _enable_activity_stream() -> bool:
+    """Enable the stream if it is off; True when this call enabled it."""
+    if py_trees.blackboard.Blackboard.activity_stream is not None:
+        return False
+    py_trees.blackboard.Blackboard.enable_activity_stream(maximum_size=ACTIVITY_STREAM_SIZE)
+    return True

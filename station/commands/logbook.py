@@ -41,6 +41,8 @@ def register(sub: SubParsers) -> None:
     bk.add_argument("--seed", type=int, default=0, help="seed of the kill moments")
     bk.add_argument("--min-s", type=float, default=0.3, help="earliest kill after start")
     bk.add_argument("--max-s", type=float, default=2.0, help="latest kill after start")
+    bk.add_argument("--rate-hz", type=float, default=100.0, help="tick rate of the recorder")
+    bk.add_argument("--frame-hz", type=float, default=15.0, help="camera frames (0: none)")
     bk.add_argument("--json", action="store_true", help="print one JSON object")
     bk.set_defaults(func=run_bench_kill)
 
@@ -119,7 +121,16 @@ def run_bench_kill(args: argparse.Namespace) -> dict[str, Any]:
 
     if args.kills < 1 or not 0 < args.min_s <= args.max_s:
         raise ValueError("--kills must be >= 1 and 0 < --min-s <= --max-s")
-    r = bench_kill(args.kills, seed=args.seed, min_s=args.min_s, max_s=args.max_s)
+    if args.rate_hz <= 0 or args.frame_hz < 0:
+        raise ValueError("--rate-hz must be > 0 and --frame-hz >= 0")
+    r = bench_kill(
+        args.kills,
+        seed=args.seed,
+        min_s=args.min_s,
+        max_s=args.max_s,
+        rate_hz=args.rate_hz,
+        frame_hz=args.frame_hz,
+    )
     if not args.json:
         for row in r["runs"]:
             print(

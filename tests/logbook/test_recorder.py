@@ -12,9 +12,15 @@ import numpy as np
 import py_trees
 import pytest
 from mcap.reader import NonSeekingReader, make_reader
+from mcap.writer import Writer
 
 from logbook import files, topics
-from logbook.errors import LogbookConfigError, PayloadError, RecorderClosedError
+from logbook.errors import (
+    LogbookConfigError,
+    PayloadError,
+    RecorderClosedError,
+    RecorderFailedError,
+)
 from logbook.reader import LogReader, log_info
 from logbook.recorder import Recorder, RecorderConfig
 from logbook.ticks import TickRecorder
@@ -335,3 +341,35 @@ def test_truncated_copies_never_yield_a_partial_message(tmp_path: Path) -> None:
         assert len(got) >= previous
         previous = len(got)
     shutil.rmtree(tmp_path / "a")
+
+
+def test_a_failing_writer_makes_writes_raise_with_the_cause(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    def disk_full(*args: object, **kwargs: object) -> None:
+        raise OSError(28, "No space left on device")
+
+    rec = Recorder(RecorderConfig(path=tmp_path, stem="s"))
+    monkeypatch.setattr(Writer, "add_message", disk_full)
+    rec.write("/x", {"i": 0}, 0.0, schema={"type": "object"})
+    with pytest.raises(RecorderFailedError, match="No space left") as e:
+        rec.flush()
+    assert isinstance(e.value, OSError)
+    with pytest.raises(RecorderFailedError):
+        rec.write("/x", {"i": 1}, 0.1)
+    with pytest.raises(RecorderFailedError):
+        rec.close()
+    monkeypatch.undo()
+    assert log_info(rec.stem_path).complete  # the segment was still finished
+
+
+def test_detach_removes_the_handlers_and_the_activity_stream_it_enabled(tmp_path: Path) -> None:
+    tree = small_tree()
+    with Recorder(RecorderConfig(path=tmp_path, stem="s")) as rec:
+        tr = TickRecorder(rec)
+        tr.attach(tree)
+        tree.tick()
+        tr.detach(tree)
+        tree.tick()
+        assert tr.ticks == 1
+    assert py_trees.blackboard.Blackboard.activity_stream is None
