@@ -33,7 +33,7 @@ from perception.segment import (
     make_segmenter,
 )
 from sim.check import Issue, check_settled
-from sim.repair import Repair, repair_scene
+from sim.repair import Repair, infer_hidden_supports, repair_scene
 from sim.scene import BOUNDS_TOL_M, Box, Scene, Shelf
 
 ROW_TOL_M = 0.03
@@ -193,6 +193,8 @@ class Perceiver:
         repairs: list[Repair] = []
         if cfg.repair and scene.boxes:
             scene, repairs = repair_scene(scene)
+            scene, inferred = infer_hidden_supports(scene)
+            repairs += inferred
             by_id = {b.id: b for b in scene.boxes}
             perceived = [replace(p, box=by_id[p.box.id]) for p in perceived]
         issues = check_settled(scene) if scene.boxes else []

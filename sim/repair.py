@@ -11,6 +11,11 @@ Two rules, applied until nothing changes:
   shelf.
 
 Every change is reported as a :class:`Repair`, so callers can say what was corrected.
+
+:func:`infer_hidden_supports` is a third rule for perceived scenes only: a box that
+still rests on nothing stands on something the camera did not tell apart (most
+often a box of the same colour right under it, whose faces merge into one), so a
+box is inferred in the gap.
 """
 
 from __future__ import annotations
@@ -47,6 +52,95 @@ def repair_scene(
             break
     fixed = scene.replace_boxes([boxes[b.id] for b in scene.boxes])
     return fixed, _merge(repairs)
+
+
+def infer_hidden_supports(
+    scene: Scene,
+    *,
+    min_height_m: float = 0.04,
+    extend_ratio: float = 0.5,
+    tol_m: float = CONTACT_TOL_M,
+) -> tuple[Scene, list[Repair]]:
+    """Fill the gap under every box that rests on nothing with an inferred box.
+
+    The inferred box has the floating box's footprint (no yaw), the floating box's
+    colour, and spans from the highest support under that footprint (a board or a
+    box top) to the floating box's bottom. A gap thinner than ``min_height_m`` is
+    closed by lowering the box, and one smaller than ``extend_ratio`` times the box's
+    own height by extending the box down (its mask most likely missed a strip at the
+    bottom, rather than a whole box). Lowest boxes are handled first, so a stack of
+    merged boxes is filled from the bottom.
+    """
+    boxes = {b.id: b for b in scene.boxes}
+    repairs: list[Repair] = []
+    next_id = max(boxes, default=0) + 1
+    for box_id in sorted(boxes, key=lambda i: (boxes[i].bottom_z, i)):
+        box = boxes[box_id]
+        if box.bottom_z <= tol_m or _support_height(box, boxes, scene, tol_m) is not None:
+            continue
+        floor = _highest_below(box, boxes, scene)
+        gap = box.bottom_z - floor
+        if gap < min_height_m:
+            x, y, z = box.position
+            boxes[box.id] = replace(box, position=(x, y, round(z - gap, 6)))
+            repairs.append(
+                Repair(
+                    box.id,
+                    "snap",
+                    (0.0, 0.0, -gap),
+                    f"lowered {gap * 1000:.1f} mm onto its support",
+                )
+            )
+            continue
+        if gap < extend_ratio * box.size[2]:
+            x, y, z = box.position
+            w, d, h = box.size
+            boxes[box.id] = replace(
+                box, size=(w, d, round(h + gap, 6)), position=(x, y, round(z - gap / 2, 6))
+            )
+            repairs.append(
+                Repair(
+                    box.id,
+                    "extend",
+                    (0.0, 0.0, -gap),
+                    f"extended {gap * 100:.0f} cm down onto its support",
+                )
+            )
+            continue
+        x0, x1 = box.extent_x()
+        y0, y1 = box.extent_y()
+        hidden = Box(
+            id=next_id,
+            size=(round(x1 - x0, 6), round(y1 - y0, 6), round(gap, 6)),
+            position=(box.position[0], round((y0 + y1) / 2, 6), round(floor + gap / 2, 6)),
+            yaw_deg=0.0,
+            color=box.color,
+        )
+        boxes[next_id] = hidden
+        repairs.append(
+            Repair(
+                next_id,
+                "infer",
+                (0.0, 0.0, gap),
+                f"inferred under box {box.id}, which rests on nothing seen "
+                f"({gap * 100:.0f} cm gap)",
+            )
+        )
+        next_id += 1
+    return scene.replace_boxes(list(boxes.values())), repairs
+
+
+def _highest_below(box: Box, boxes: dict[int, Box], scene: Scene) -> float:
+    """Top of the highest board or box under this box's footprint, below its bottom."""
+    tops = [z for z in scene.shelf.boards if z <= box.bottom_z + CONTACT_TOL_M]
+    for other in boxes.values():
+        if (
+            other.id != box.id
+            and other.top_z <= box.bottom_z + CONTACT_TOL_M
+            and footprint_overlap_m2(box, other) >= MIN_CONTACT_AREA_M2
+        ):
+            tops.append(other.top_z)
+    return max(tops, default=0.0)
 
 
 def _snap_all(
