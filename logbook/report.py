@@ -198,8 +198,14 @@ def render_html(r: Review) -> str:
         errors = "; ".join(log["errors"]) or "no footer"
         parts.append(
             "<div id='truncated'>This log is truncated: the recording was cut off (or damaged) "
-            f"before it was finished. Everything readable up to t = {_fmt(log['last_t_s'])} s "
-            f"is reviewed below; what came after is lost. ({html.escape(errors)})</div>"
+            "before it was finished. "
+            + (
+                f"Everything readable up to t = {_fmt(log['last_t_s'])} s is reviewed below; "
+                "what came after is lost. "
+                if log["last_t_s"] is not None
+                else "No message in it is readable. "
+            )
+            + f"({html.escape(errors)})</div>"
         )
     parts.append(f"<p>{len(log['paths'])} segment(s): {html.escape(', '.join(log['paths']))}</p>")
 

@@ -358,9 +358,14 @@ def summary_lines(r: Review) -> list[str]:
     log, ticks, tasks = d["log"], d["ticks"], d["tasks"]
     lines = []
     if log["truncated"]:
+        upto = (
+            f"reviewed up to t = {log['last_t_s']} s"
+            if log["last_t_s"] is not None
+            else "no message is readable"
+        )
         lines.append(
             "TRUNCATED LOG: it ends without a footer or with a damaged record; "
-            f"reviewed up to t = {log['last_t_s']} s ({'; '.join(log['errors'])})"
+            f"{upto} ({'; '.join(log['errors'])})"
         )
     if d["shift"]:
         lines.append(f"shift: {d['shift'].get('scenario')} seed {d['shift'].get('seed')}")
