@@ -131,12 +131,15 @@ def infer_hidden_supports(
 
 
 def _highest_below(box: Box, boxes: dict[int, Box], scene: Scene) -> float:
-    """Top of the highest board or box under this box's footprint, below its bottom."""
+    """Top of the highest board, or box that starts lower, under this box's footprint.
+
+    It may be above this box's bottom (the two interpenetrate).
+    """
     tops = [z for z in scene.shelf.boards if z <= box.bottom_z + CONTACT_TOL_M]
     for other in boxes.values():
         if (
             other.id != box.id
-            and other.top_z <= box.bottom_z + CONTACT_TOL_M
+            and other.bottom_z < box.bottom_z - CONTACT_TOL_M
             and footprint_overlap_m2(box, other) >= MIN_CONTACT_AREA_M2
         ):
             tops.append(other.top_z)
