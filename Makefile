@@ -9,7 +9,7 @@ setup:
 	@bash scripts/setup.sh
 
 run: setup
-	$(BIN)/shelfmate demo --scenario all --seed 0
+	$(BIN)/shelfmate demo --scenario all --seed 0 --log logs/shift-seed0.mcap
 
 check: setup
 	$(BIN)/ruff format --check .

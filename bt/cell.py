@@ -35,7 +35,7 @@ class CellConfig:
     plan_latency_s: float = 1.0
     answer_timeout_s: float = 20.0
     max_questions: int = 3
-    max_replans: int = 4
+    max_replans: int = 6
     max_frame_age_s: float = 2.5
     monitor_period_s: float = 1.0
     motion_threshold_m: float = 0.03
@@ -98,6 +98,8 @@ class Cell:
         self.inputs: queue.Queue[tuple[str, str]] = queue.Queue()
         #: Box ids being worked on (not watched for unexpected motion).
         self.busy_boxes: set[int] = set()
+        #: Box ids held by the cup or the person's hand (they need no support below).
+        self.held_boxes: set[int] = set()
         self.moved_boxes: list[int] = []
         self.outcome: dict[str, Any] | None = None
         self.questions_asked = 0

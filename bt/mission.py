@@ -42,10 +42,10 @@ class Goal:
 
 
 def perceive_frame(
-    perceiver: Perceiver, frame: Frame, previous: Scene | None
+    perceiver: Perceiver, frame: Frame, previous: Scene | None, held: frozenset[int]
 ) -> tuple[Perception, PointingResult]:
     """The worker job: scene and pointing from one frame."""
-    perception = perceiver.perceive(frame, previous)
+    perception = perceiver.perceive(frame, previous, held)
     return perception, perceiver.point(frame, perception)
 
 
@@ -84,6 +84,7 @@ class PerceptionRun:
                 self.cell.perceiver,
                 self.ticket.frame,
                 previous,
+                frozenset(self.cell.held_boxes),
                 latency_s=self.cell.config.perceive_latency_s,
             )
         if not self.job.ready(self.cell.clock.now()):
@@ -191,13 +192,14 @@ class Perceive(CellBehaviour):
 
     SUCCESS with ``scene`` (ids following the previous scene), ``point`` and
     ``scene_fresh`` set; with ``reuse``, SUCCESS at once when the scene is still
-    fresh. With ``clear_view``, a frame in which the person's arm is seen is not
-    used: the person is asked to lower it and the shelf is looked at again.
-    FAILURE when no frame comes, perception fails, or the view stays blocked.
+    fresh. With ``clear_view``, a frame in which an arm points at the shelf is not
+    used: the person is asked to lower it and the shelf is looked at again (up to
+    ``MAX_BLOCKED`` times, then the view is taken as it is).
+    FAILURE when no frame comes or perception fails.
     """
 
     keys = ("scene", "scene_fresh", "point", "failure")
-    MAX_BLOCKED = 20
+    MAX_BLOCKED = 10
 
     def __init__(
         self, name: str, cell: Cell, *, reuse: bool = False, clear_view: bool = False
@@ -223,12 +225,10 @@ class Perceive(CellBehaviour):
             return self.fail(self.run.error)
         assert self.run.result is not None
         perception, pointing = self.run.result
-        if self.clear_view and perception.arm is not None:
-            self.blocked += 1
+        if self.clear_view and pointing.pointing and self.blocked < self.MAX_BLOCKED:
+            self.blocked += 1  # an arm held out toward the shelf hides boxes
             if self.blocked == 1:
                 self.cell.say("Please lower your arm so that I can see the shelf.")
-            if self.blocked > self.MAX_BLOCKED:
-                return self.fail("the view of the shelf stays blocked by an arm")
             self.run.start()
             self.feedback_message = "waiting for a clear view"
             return Status.RUNNING
@@ -584,8 +584,10 @@ def _finish(cell: Cell, goal: Goal, state: str, reason: str | None) -> None:
 
 
 def face_of(scene: Scene, box_id: int) -> tuple[float, float, float]:
-    b = scene.box(box_id)
-    return (b.position[0], b.extent_y()[0], b.position[2])
+    """Where on the box's front face to grip or to show the person (near its top)."""
+    from skills import BoxTarget
+
+    return BoxTarget.of(scene.box(box_id)).face_m
 
 
 def x_extent(scene: Scene, box_id: int) -> tuple[float, float]:

@@ -261,12 +261,18 @@ class MotionMonitor:
         self._ref: dict[int, tuple[npt.NDArray[np.bool_], float]] = {}
 
     def set_reference(self, frame: Frame, scene: Scene) -> None:
+        """Watch the boxes whose face region is one flat face in this frame (a region
+        that mixes depths, as an inferred box's does, cannot tell motion apart)."""
         self._ref = {}
         for box in scene.boxes:
             mask = face_mask(frame, box.position, box.size, box.extent_y()[0])
-            d = _median_depth(frame, mask)
-            if d is not None:
-                self._ref[box.id] = (mask, d)
+            vals = frame.depth_m[mask]
+            vals = vals[np.isfinite(vals)]
+            if vals.size < max(20, 0.3 * mask.sum()):
+                continue
+            q25, q50, q75 = np.percentile(vals, [25, 50, 75])
+            if q75 - q25 <= self.threshold_m / 3:
+                self._ref[box.id] = (mask, float(q50))
 
     def clear(self) -> None:
         self._ref = {}
@@ -286,14 +292,6 @@ class MotionMonitor:
             if abs(float(np.median(vals)) - d_ref) > self.threshold_m:
                 out.append(box_id)
         return out
-
-
-def _median_depth(frame: Frame, mask: npt.NDArray[np.bool_]) -> float | None:
-    vals = frame.depth_m[mask]
-    vals = vals[np.isfinite(vals)]
-    if vals.size < max(20, 0.3 * mask.sum()):
-        return None
-    return float(np.median(vals))
 
 
 def face_mask(

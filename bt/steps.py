@@ -45,7 +45,8 @@ class StepBehaviour(CellBehaviour):
 
     RUNNING while waiting for its prerequisites or for room, and while working;
     SUCCESS when done (and, for a removal, when the shelf looks as expected);
-    FAILURE with the reason (and ``replan`` when the shelf changed).
+    FAILURE with the reason, and ``replan`` set (the shelf changed, or the work
+    failed: either way the robot looks again before it plans again).
     """
 
     keys = ("scene", "replan", "failure")
@@ -124,8 +125,11 @@ class StepBehaviour(CellBehaviour):
         return None
 
     def _failed(self, reason: str) -> Status:
+        """A step that fails means the shelf is not as believed: look again, plan again
+        (the replan loop bounds how often)."""
         self._work_log("failed")
         self.cell.busy_boxes.discard(self.step.box)
+        self.bb.replan = True
         return self.fail(f"{self.name}: {reason}")
 
     def _work_log(self, outcome: str) -> None:
@@ -210,10 +214,7 @@ class RobotStep(StepBehaviour):
             return Status.RUNNING, None
         if p.status is SkillStatus.FAILURE:
             return Status.FAILURE, p.reason
-        if self.step.action == "hold":
-            self.board.holding["robot"] = self.step.box
-        else:
-            self.board.holding.pop("robot", None)
+        _held(self.cell, self.board, "robot", self.step)
         return Status.SUCCESS, None
 
 
@@ -236,11 +237,18 @@ class PersonStep(StepBehaviour):
         if len(st.done) <= self.n_done:
             self.feedback_message = f"the person is on box {self.step.box}"
             return Status.RUNNING, None
-        if self.step.action == "hold":
-            self.board.holding["human"] = self.step.box
-        else:
-            self.board.holding.pop("human", None)
+        _held(self.cell, self.board, "human", self.step)
         return Status.SUCCESS, None
+
+
+def _held(cell: Cell, board: Board, agent: str, step: Step) -> None:
+    """Book-keeping after a step: a hold begins, an extraction ends one."""
+    if step.action == "hold":
+        board.holding[agent] = step.box
+        cell.held_boxes.add(step.box)
+    elif board.holding.get(agent) == step.box:
+        del board.holding[agent]
+        cell.held_boxes.discard(step.box)
 
 
 class BuildExecution(CellBehaviour):
@@ -268,4 +276,5 @@ class BuildExecution(CellBehaviour):
                 )
             )
         self.cell.busy_boxes.clear()
+        self.cell.held_boxes.clear()
         return Status.SUCCESS

@@ -15,6 +15,7 @@
             │   ├── disambiguate       ask / ask to point, wait for the answer
             │   ├── replan loop
             │   │   └── plan and execute (sequence, memory)
+            │   │       ├── put away what is held (after a failed plan), home
             │   │       ├── perceive (reuse a fresh scene)
             │   │       ├── plan (BRG in the planning process)
             │   │       ├── allocate roles (say who does what, wait for OK)
@@ -55,6 +56,7 @@ def build_tree(cell: Cell) -> py_trees.trees.BehaviourTree:
         "plan and execute",
         memory=True,
         children=[
+            Recover("put away what is held", cell),
             Perceive("perceive again", cell, reuse=True, clear_view=True),
             PlanTask("plan", cell),
             Allocate("allocate roles", cell),

@@ -127,20 +127,30 @@ class Perceiver:
         self.segmenter = segmenter or make_segmenter(self.config.segmenter, self.config.shelf)
         self._depth_arm = GeometricSegmenter(self.config.segmenter.geometric, self.config.shelf)
 
-    def perceive(self, frame: Frame, previous: Scene | None = None) -> Perception:
-        """The scene in this frame; ids follow ``previous`` where boxes match by position."""
+    def perceive(
+        self, frame: Frame, previous: Scene | None = None, held: frozenset[int] = frozenset()
+    ) -> Perception:
+        """The scene in this frame; ids follow ``previous`` where boxes match by position.
+
+        ``held``: ids (of ``previous``) of boxes a cup or a hand holds, which need no
+        support under them.
+        """
         check_frame(frame)
         t0 = time.perf_counter()
         dets = self.segmenter.segment(frame)
         t1 = time.perf_counter()
-        result = self.from_detections(frame, dets, previous)
+        result = self.from_detections(frame, dets, previous, held)
         t2 = time.perf_counter()
         result.timings_ms.update(segment=(t1 - t0) * 1e3, features=(t2 - t1) * 1e3)
         result.timings_ms["total"] = (t2 - t0) * 1e3
         return result
 
     def from_detections(
-        self, frame: Frame, dets: list[Detection], previous: Scene | None = None
+        self,
+        frame: Frame,
+        dets: list[Detection],
+        previous: Scene | None = None,
+        held: frozenset[int] = frozenset(),
     ) -> Perception:
         """The scene from given instance masks (any segmenter, or ground truth in tests)."""
         cfg = self.config
@@ -193,7 +203,7 @@ class Perceiver:
         repairs: list[Repair] = []
         if cfg.repair and scene.boxes:
             scene, repairs = repair_scene(scene)
-            scene, inferred = infer_hidden_supports(scene)
+            scene, inferred = infer_hidden_supports(scene, held=held)
             repairs += inferred
             by_id = {b.id: b for b in scene.boxes}
             perceived = [replace(p, box=by_id[p.box.id]) for p in perceived]

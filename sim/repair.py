@@ -59,6 +59,7 @@ def infer_hidden_supports(
     *,
     min_height_m: float = 0.04,
     extend_ratio: float = 0.5,
+    held: frozenset[int] = frozenset(),
     tol_m: float = CONTACT_TOL_M,
 ) -> tuple[Scene, list[Repair]]:
     """Fill the gap under every box that rests on nothing with an inferred box.
@@ -69,14 +70,17 @@ def infer_hidden_supports(
     closed by lowering the box, and one smaller than ``extend_ratio`` times the box's
     own height by extending the box down (its mask most likely missed a strip at the
     bottom, rather than a whole box). Lowest boxes are handled first, so a stack of
-    merged boxes is filled from the bottom.
+    merged boxes is filled from the bottom. Boxes in ``held`` (a cup or a hand holds
+    them) are left as they are.
     """
     boxes = {b.id: b for b in scene.boxes}
     repairs: list[Repair] = []
     next_id = max(boxes, default=0) + 1
     for box_id in sorted(boxes, key=lambda i: (boxes[i].bottom_z, i)):
         box = boxes[box_id]
-        if box.bottom_z <= tol_m or _support_height(box, boxes, scene, tol_m) is not None:
+        if box_id in held or box.bottom_z <= tol_m:
+            continue
+        if _support_height(box, boxes, scene, tol_m) is not None:
             continue
         floor = _highest_below(box, boxes, scene)
         gap = box.bottom_z - floor

@@ -12,16 +12,19 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any
 
 import numpy as np
 import py_trees
 
 from bt.cell import Cell, CellConfig
+from bt.recording import ShiftLog
 from bt.runner import Runner
 from bt.tree import build_tree
 from hal.factory import DeviceSpec, RigConfig, create_rig
 from hal.sim.operator import PersonScript
+from logbook.recorder import Recorder, RecorderConfig
 from perception.perceive import Perceiver
 from plan.graph import removal_set
 from plan.pipeline import PlanConfig, measure
@@ -33,6 +36,8 @@ from sim.scene import Scene
 SCENARIOS = ("extract", "clear", "assist")
 #: A box still on the shelf this far (m) from where it started has collapsed.
 COLLAPSE_M = 0.05
+#: The scripted person looks at the shelf and says "resume" this long after a stop.
+RESUME_AFTER_S = 5.0
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -59,7 +64,7 @@ def make_scenario(name: str, seed: int, *, boxes: int = 10) -> Scenario:
     rng = _rng(seed, name)
     if name == "clear":
         scene = generate_scene(seed, boxes)
-        script = PersonScript(request="clear the shelf")
+        script = PersonScript(request="clear the shelf", resume_after_s=RESUME_AFTER_S)
         return Scenario(
             name=name,
             seed=seed,
@@ -83,6 +88,7 @@ def make_scenario(name: str, seed: int, *, boxes: int = 10) -> Scenario:
             request=f"the {colour} box" if by_words else "take this one",
             point_at_request=not by_words,
             target=target,
+            resume_after_s=RESUME_AFTER_S,
         )
         how = f'says "{script.request}"' + ("" if by_words else " and points")
         return Scenario(
@@ -95,7 +101,12 @@ def make_scenario(name: str, seed: int, *, boxes: int = 10) -> Scenario:
             describe=f"the person {how} at box {target} (ground truth), which has boxes on it",
         )
     holder = "robot" if seed % 2 == 0 else "human"
-    script = PersonScript(request="I need this one", point_at_request=True, target=target)
+    script = PersonScript(
+        request="I need this one",
+        point_at_request=True,
+        target=target,
+        resume_after_s=RESUME_AFTER_S,
+    )
     return Scenario(
         name=name,
         seed=seed,
@@ -183,8 +194,12 @@ def run_scenario(
     max_s: float = 600.0,
     hooks: list[Hook] | None = None,
     roles: str | None = None,
+    log: Path | None = None,
 ) -> Result:
-    """Run the tree on a fresh simulated cell until the task ends (or ``max_s``)."""
+    """Run the tree on a fresh simulated cell until the task ends (or ``max_s``).
+
+    With ``log``, every tick, frame and event goes to that MCAP recording.
+    """
     cell_cfg = sc.cell if roles is None else replace(sc.cell, roles=roles)
     settings = {k: dict(v) for k, v in sc.hal_settings.items()}
     op = settings.setdefault("operator", {})
@@ -199,6 +214,12 @@ def run_scenario(
         cell = Cell(rig, cell_cfg, perceiver)
         tree = build_tree(cell)
         runner = Runner(cell, tree)
+        recorder = None
+        if log is not None:
+            meta = {"scenario": sc.name, "seed": str(sc.seed), "roles": cell_cfg.roles}
+            recorder = Recorder(RecorderConfig(path=log, overwrite=True, metadata=meta))
+        shift_log = ShiftLog(cell, recorder)
+        runner.add_handler(shift_log)
         try:
             for hook in hooks or []:
                 hook(cell, runner)
@@ -210,7 +231,10 @@ def run_scenario(
                 b: np.asarray(runtime.world.pose(b).position_m) for b in runtime.world.box_ids()
             }
             op_state = rig.operator.state()
-            events = cell.outbox.drain()
+            events = shift_log.events
+        except BaseException:
+            shift_log.close()
+            raise
         finally:
             cell.close()
             py_trees.blackboard.Blackboard.clear()
@@ -225,7 +249,7 @@ def run_scenario(
     said = [u.text for u in op_state.told]
     heard = [e[1]["text"] for e in events if e[0] == "/dialogue" and e[1]["kind"] == "heard"]
     work = [e[1] for e in events if e[0] == "/work"]
-    return Result(
+    result = Result(
         scenario=sc.name,
         seed=sc.seed,
         success=bool(outcome["state"] == "succeeded" and done and collapses == 0),
@@ -239,11 +263,15 @@ def run_scenario(
         ticks=stats.ticks,
         tick_p50_ms=stats.p(50),
         tick_p99_ms=stats.p(99),
-        reason=outcome.get("reason"),
+        reason=outcome.get("reason") or (f"{collapses} collapses" if collapses else None),
         said=said,
         heard=heard,
         work=work,
+        log=str(recorder.segments[0]) if recorder is not None and recorder.segments else None,
     )
+    summary = {k: v for k, v in result.to_json().items() if k not in ("said", "heard", "work")}
+    shift_log.close({"t_s": t_end, "scenario": sc.name, "seed": sc.seed, "summary": summary})
+    return result
 
 
 def run_demo(
@@ -253,11 +281,12 @@ def run_demo(
     perceiver: Perceiver | None = None,
     compare: bool = True,
     boxes: int = 10,
+    log: Path | None = None,
 ) -> Result:
     """A scenario; for ``clear``, also the same seed robot-only and human-only."""
     perceiver = perceiver or Perceiver()
     sc = make_scenario(name, seed, boxes=boxes)
-    result = run_scenario(sc, perceiver=perceiver)
+    result = run_scenario(sc, perceiver=perceiver, log=log)
     if name == "clear" and compare:
         result.robot_only_s = run_scenario(sc, perceiver=perceiver, roles="robot").makespan_s
         result.human_only_s = run_scenario(sc, perceiver=perceiver, roles="human").makespan_s

@@ -6,6 +6,7 @@ import argparse
 import json
 import subprocess
 import sys
+from pathlib import Path
 from typing import Any
 
 from station.commands import SubParsers, group
@@ -25,6 +26,12 @@ def register(sub: SubParsers) -> None:
         "--no-compare",
         action="store_true",
         help="clear: skip the robot-only and human-only runs of the same seed",
+    )
+    d.add_argument(
+        "--log",
+        default=None,
+        help="record to this MCAP file (with --scenario all: one file per scenario, "
+        "FILE-extract.mcap, ...)",
     )
     d.add_argument("--json", action="store_true", help="print one JSON object")
     d.set_defaults(func=run_demo_cmd)
@@ -62,7 +69,12 @@ def run_demo_cmd(args: argparse.Namespace) -> dict[str, Any]:
             sc = make_scenario(name, args.seed, boxes=args.boxes)
             print(f"== {name} (seed {args.seed}): {sc.describe}")
         r = run_demo(
-            name, args.seed, perceiver=perceiver, compare=not args.no_compare, boxes=args.boxes
+            name,
+            args.seed,
+            perceiver=perceiver,
+            compare=not args.no_compare,
+            boxes=args.boxes,
+            log=_log_path(args.log, name, len(names) > 1),
         )
         if not args.json:
             _print_result(r.to_json())
@@ -70,6 +82,15 @@ def run_demo_cmd(args: argparse.Namespace) -> dict[str, Any]:
     if len(results) == 1:
         return results[0]
     return {"scenarios": results}
+
+
+def _log_path(log: str | None, name: str, several: bool) -> Path | None:
+    if log is None:
+        return None
+    p = Path(log)
+    if p.suffix != ".mcap":
+        raise ValueError(f"--log must name an .mcap file, got {log!r}")
+    return p.with_name(f"{p.stem}-{name}.mcap") if several else p
 
 
 def _print_result(r: dict[str, Any]) -> None:

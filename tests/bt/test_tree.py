@@ -123,11 +123,6 @@ def test_estop_mid_extraction_stops_within_one_tick_and_waits_for_resume(
     assert any(t.startswith("Stopped:") for t in r.said)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known defect: after the unplanned removal the perceived shelf of this seed is not "
-    "physically stable, so planning fails on every new look (perception, issue 3)",
-)
 def test_person_taking_another_box_makes_the_robot_replan(perceiver: Perceiver) -> None:
     sc = make_scenario("clear", 1)
     sc = replace(sc, script=replace(sc.script, wrong_box=True, resume_after_s=3.0))
