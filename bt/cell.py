@@ -9,6 +9,7 @@ scene, plan) lives on the py_trees blackboard so that it is logged.
 
 from __future__ import annotations
 
+import itertools
 import queue
 from dataclasses import dataclass, field
 from typing import Any
@@ -102,6 +103,8 @@ class Cell:
         self.held_boxes: set[int] = set()
         self.moved_boxes: list[int] = []
         self.outcome: dict[str, Any] | None = None
+        self.task_ids = itertools.count(1)
+        self.plan_ids = itertools.count(1)
         self.questions_asked = 0
         self.stream.on_frame(self._watch)
 

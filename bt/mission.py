@@ -6,7 +6,6 @@ perception or planning job, a skill) and only polls it in ``update()``.
 
 from __future__ import annotations
 
-import itertools
 from dataclasses import dataclass
 from typing import Any
 
@@ -27,8 +26,6 @@ from sim.twin import UnstableSceneError
 from skills import Status as SkillStatus
 from skills import retreat_home_skill, stow_skill
 from skills.base import Skill
-
-_task_ids = itertools.count(1)
 
 
 @dataclass(frozen=True)
@@ -311,7 +308,7 @@ class Disambiguate(CellBehaviour):
         return self.fail(f"not a task: {text!r} ({g.intent.value})")
 
     def _goal(self, kind: str, target: int | None, text: str) -> Status:
-        goal = Goal(next(_task_ids), kind, target, text)
+        goal = Goal(next(self.cell.task_ids), kind, target, text)
         self.bb.goal, self.bb.request = goal, None
         self.bb.scene_fresh = False  # plan on a new look, without the pointing arm
         self.cell.say("OK, I will clear the shelf." if target is None else f"OK, box {target}.")
@@ -357,9 +354,6 @@ def _plan_json(plan: ExecPlan, t_s: float, plan_id: int) -> tuple[dict[str, Any]
         "human_only_s": plan.human_only_s,
     }
     return brg, schedule
-
-
-_plan_ids = itertools.count(1)
 
 
 class PlanTask(CellBehaviour):
@@ -413,7 +407,7 @@ class PlanTask(CellBehaviour):
             self.cell.say("My planner failed, so I stop this task.")
             return self.fail(f"planner failed: {type(e).__name__}: {e}")
         self.bb.plan = plan
-        brg, schedule = _plan_json(plan, self.now(), next(_plan_ids))
+        brg, schedule = _plan_json(plan, self.now(), next(self.cell.plan_ids))
         self.cell.outbox.put("/plan/brg", brg)
         self.cell.outbox.put("/plan/schedule", schedule)
         return Status.SUCCESS

@@ -28,8 +28,10 @@ class ReadInputs(CellBehaviour):
 
     def update(self) -> Status:
         texts = [(u.text, "speech") for u in self.cell.rig.operator.heard()]
+        # The STOP button and typed text come from the kiosk (logged as /input).
         while not self.cell.inputs.empty():
             kind, text = self.cell.inputs.get_nowait()
+            self.cell.outbox.put("/input", {"t_s": self.now(), "kind": kind, "text": text})
             if kind == "stop":
                 self._stop("the STOP button")
             elif kind == "resume":

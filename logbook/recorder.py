@@ -88,7 +88,9 @@ class RecorderConfig:
         compression: chunk compression, "none", "zstd" or "lz4" (the last two need the
             ``zstandard`` / ``lz4`` package).
         jpeg_quality: colour images, 1-100.
-        png_compression: depth images, 0-9 (0 fastest).
+        color_format: "jpeg" (small) or "png" (lossless: what a replay needs to take
+            the same decisions from the same pixels).
+        png_compression: depth (and PNG colour) images, 0-9 (0 fastest).
         max_pending_images: images waiting for the writer thread beyond this are dropped
             (counted in :meth:`Recorder.stats`): a slow disk never stalls the tree.
         repair_unfinished: repair unfinished segments found in the directory on start.
@@ -107,6 +109,7 @@ class RecorderConfig:
     rotate_s: float | None = 3600.0
     compression: str = "none"
     jpeg_quality: int = 90
+    color_format: str = "jpeg"
     png_compression: int = 1
     max_pending_images: int = 8
     repair_unfinished: bool = True
@@ -151,6 +154,8 @@ class RecorderConfig:
                     f"compression={self.compression!r} needs the {module!r} package "
                     f"(pip install {module}); use compression='none'"
                 ) from e
+        if self.color_format not in ("jpeg", "png"):
+            raise LogbookConfigError(f"color_format must be jpeg or png, got {self.color_format!r}")
         if not 1 <= self.jpeg_quality <= 100:
             raise LogbookConfigError(f"jpeg_quality must be within 1-100, got {self.jpeg_quality}")
         if not 0 <= self.png_compression <= 9:
@@ -697,8 +702,12 @@ class Recorder:
             assert item.schema is not None
             return item.schema, "json", item.data
         if item.kind == _COLOR:
-            jpg = wellknown.encode_color(item.data, self.config.jpeg_quality)
-            data = wellknown.compressed_image(jpg, "jpeg", t_s, item.frame_id)
+            fmt = self.config.color_format
+            if fmt == "png":
+                img = wellknown.encode_color_png(item.data, self.config.png_compression)
+            else:
+                img = wellknown.encode_color(item.data, self.config.jpeg_quality)
+            data = wellknown.compressed_image(img, fmt, t_s, item.frame_id)
             return _well_known("foxglove.CompressedImage"), "protobuf", data
         if item.kind == _DEPTH:
             png = wellknown.encode_depth(item.data, self.config.png_compression)

@@ -61,6 +61,15 @@ def encode_color(rgb: npt.NDArray[np.uint8], quality: int) -> bytes:
     return bytes(buf)
 
 
+def encode_color_png(rgb: npt.NDArray[np.uint8], png_compression: int) -> bytes:
+    ok, buf = cv2.imencode(
+        ".png", cv2.cvtColor(rgb, cv2.COLOR_RGB2BGR), [cv2.IMWRITE_PNG_COMPRESSION, png_compression]
+    )
+    if not ok:
+        raise ValueError("PNG encoding failed")
+    return bytes(buf)
+
+
 def depth_to_mm(depth: npt.NDArray[Any]) -> npt.NDArray[np.uint16]:
     """Metres (float) -> millimetres (uint16), NaN / negative / out of range -> 0."""
     if depth.dtype == np.uint16:

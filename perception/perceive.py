@@ -12,6 +12,7 @@ correction and what :func:`sim.check.check_settled` still finds.
 from __future__ import annotations
 
 import math
+import threading
 import time
 from dataclasses import dataclass, field, replace
 from typing import Any
@@ -125,6 +126,8 @@ class Perceiver:
     def __init__(self, config: PerceptionConfig | None = None, segmenter: Segmenter | None = None):
         self.config = config or PerceptionConfig()
         self.segmenter = segmenter or make_segmenter(self.config.segmenter, self.config.shelf)
+        # ultralytics' predictor keeps per-call state: one frame at a time through it.
+        self._lock = threading.Lock()
         self._depth_arm = GeometricSegmenter(self.config.segmenter.geometric, self.config.shelf)
 
     def perceive(
@@ -137,7 +140,8 @@ class Perceiver:
         """
         check_frame(frame)
         t0 = time.perf_counter()
-        dets = self.segmenter.segment(frame)
+        with self._lock:
+            dets = self.segmenter.segment(frame)
         t1 = time.perf_counter()
         result = self.from_detections(frame, dets, previous, held)
         t2 = time.perf_counter()

@@ -217,7 +217,9 @@ def run_scenario(
         recorder = None
         if log is not None:
             meta = {"scenario": sc.name, "seed": str(sc.seed), "roles": cell_cfg.roles}
-            recorder = Recorder(RecorderConfig(path=log, overwrite=True, metadata=meta))
+            recorder = Recorder(
+                RecorderConfig(path=log, overwrite=True, metadata=meta, color_format="png")
+            )
         shift_log = ShiftLog(cell, recorder)
         runner.add_handler(shift_log)
         try:
