@@ -18,6 +18,7 @@ from bt.cell import Cell
 from bt.runner import TickInfo
 from hal.types import Frame, OperatorState
 from logbook import topics
+from logbook.live import LiveView
 from logbook.recorder import Recorder
 from logbook.ticks import TickRecorder
 
@@ -70,66 +71,66 @@ def camera_info_payload(frame: Frame) -> dict[str, Any]:
 
 
 class ShiftLog:
-    """Drains the outbox after each tick; records the tick when given a recorder."""
+    """Drains the outbox after each tick; records the tick to the recorder and the
+    live view when given."""
 
-    def __init__(self, cell: Cell, recorder: Recorder | None = None) -> None:
+    def __init__(
+        self, cell: Cell, recorder: Recorder | None = None, live: LiveView | None = None
+    ) -> None:
         self.cell = cell
         self.recorder = recorder
+        self.live = live
+        self.sinks: list[Any] = [s for s in (recorder, live) if s is not None]
+        self.ticks = [TickRecorder(s) for s in self.sinks]
         self.events: list[tuple[str, dict[str, Any]]] = []
-        self.ticks = TickRecorder(recorder) if recorder is not None else None
-        if recorder is not None:
-            cell.stream.on_frame(self._frame)
-            c = cell.config
-            recorder.write(
-                "/cell/config",
-                {
-                    "t_s": cell.clock.now(),
-                    "roles": c.roles,
-                    "extract_kind": c.extract_kind,
-                    "holder": c.holder,
-                    "tick_hz": c.tick_hz,
-                },
-                cell.clock.now(),
-                schema=SCHEMAS["/cell/config"],
-            )
+        if not self.sinks:
+            return
+        cell.stream.on_frame(self._frame)
+        c = cell.config
+        config = {
+            "t_s": cell.clock.now(),
+            "roles": c.roles,
+            "extract_kind": c.extract_kind,
+            "holder": c.holder,
+            "tick_hz": c.tick_hz,
+        }
+        for sink in self.sinks:
+            sink.write("/cell/config", config, cell.clock.now(), schema=SCHEMAS["/cell/config"])
 
     def __call__(self, tree: py_trees.trees.BehaviourTree, info: TickInfo) -> None:
         events = self.cell.outbox.drain()
         self.events += [e for e in events if e[0] != "scene"]
-        rec = self.recorder
-        if rec is None or self.ticks is None:
+        if not self.sinks:
             return
-        self.ticks.record(tree, t_s=info.t_s, duration_ms=info.duration_ms)
-        for topic, payload in events:
-            if topic == "scene":
-                rec.write_scene(topics.SCENE, payload["scene"], payload["t_s"])
-            elif topic in SCHEMAS:
-                rec.write(topic, payload, payload["t_s"], schema=SCHEMAS[topic])
-            else:
-                rec.write(topic, payload, float(payload.get("t_s", info.t_s)))
+        for ticks in self.ticks:
+            ticks.record(tree, t_s=info.t_s, duration_ms=info.duration_ms)
         rig = self.cell.rig
-        rec.write(topics.ARM_STATE, dict(topics.arm_state_payload(rig.arm.state())), info.t_s)
-        rec.write(topics.SUCTION, dict(topics.suction_payload(rig.suction.state())), info.t_s)
-        rec.write(
-            "/hal/operator",
-            operator_payload(rig.operator.state()),
-            info.t_s,
-            schema=SCHEMAS["/hal/operator"],
-        )
+        states = [
+            (topics.ARM_STATE, dict(topics.arm_state_payload(rig.arm.state())), None),
+            (topics.SUCTION, dict(topics.suction_payload(rig.suction.state())), None),
+            ("/hal/operator", operator_payload(rig.operator.state()), SCHEMAS["/hal/operator"]),
+        ]
+        for sink in self.sinks:
+            for topic, payload in events:
+                if topic == "scene":
+                    sink.write_scene(topics.SCENE, payload["scene"], payload["t_s"])
+                else:
+                    t = float(payload.get("t_s", info.t_s))
+                    sink.write(topic, payload, t, schema=SCHEMAS.get(topic))
+            for topic, payload, schema in states:
+                sink.write(topic, payload, info.t_s, schema=schema)
 
     def _frame(self, frame: Frame) -> None:
-        assert self.recorder is not None
-        self.recorder.write(
-            "/hal/camera/info",
-            camera_info_payload(frame),
-            frame.t_s,
-            schema=SCHEMAS["/hal/camera/info"],
-        )
-        self.recorder.write_frame(frame)
+        info = camera_info_payload(frame)
+        for sink in self.sinks:
+            sink.write("/hal/camera/info", info, frame.t_s, schema=SCHEMAS["/hal/camera/info"])
+            sink.write_frame(frame)
 
     def close(self, summary: dict[str, Any] | None = None) -> None:
-        if self.recorder is None:
-            return
-        if summary is not None:
-            self.recorder.write(topics.SHIFT, summary, self.cell.clock.now())
-        self.recorder.close()
+        """Write the summary and close the recorder (the live view is the caller's)."""
+        for sink in self.sinks:
+            if summary is not None:
+                sink.write(topics.SHIFT, summary, self.cell.clock.now())
+        if self.recorder is not None:
+            self.recorder.close()
+        self.sinks = []

@@ -45,9 +45,14 @@ TickHandler = Callable[[py_trees.trees.BehaviourTree, TickInfo], None]
 class Runner:
     """Ticks a tree on a cell at ``cell.config.tick_hz``."""
 
-    def __init__(self, cell: Cell, tree: py_trees.trees.BehaviourTree) -> None:
+    def __init__(
+        self, cell: Cell, tree: py_trees.trees.BehaviourTree, *, paced: bool = False
+    ) -> None:
+        """``paced``: on a simulated clock, also keep ticks in step with the wall (a live
+        view); decisions stay those of lockstep."""
         self.cell = cell
         self.tree = tree
+        self.paced = paced
         self.stats = RunStats()
         self.handlers: list[TickHandler] = []
         self._stop = False
@@ -83,10 +88,11 @@ class Runner:
         next_wall = time.perf_counter()
         while not self._stop and not until() and clock.now() < t_end:
             self.tick_once()
+            next_wall += period
             if isinstance(clock, SimClock):
                 clock.advance(period)
-                continue
-            next_wall += period
+                if not self.paced:
+                    continue
             delay = next_wall - time.perf_counter()
             if delay > 0:
                 time.sleep(delay)

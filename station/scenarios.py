@@ -24,6 +24,7 @@ from bt.runner import Runner
 from bt.tree import build_tree
 from hal.factory import DeviceSpec, RigConfig, create_rig
 from hal.sim.operator import PersonScript
+from logbook.live import LiveView
 from logbook.recorder import Recorder, RecorderConfig
 from perception.perceive import Perceiver
 from plan.graph import removal_set
@@ -195,10 +196,12 @@ def run_scenario(
     hooks: list[Hook] | None = None,
     roles: str | None = None,
     log: Path | None = None,
+    live: LiveView | None = None,
 ) -> Result:
     """Run the tree on a fresh simulated cell until the task ends (or ``max_s``).
 
-    With ``log``, every tick, frame and event goes to that MCAP recording.
+    With ``log``, every tick, frame and event goes to that MCAP recording; with
+    ``live``, to that Foxglove live view too (and the run keeps to the wall clock).
     """
     cell_cfg = sc.cell if roles is None else replace(sc.cell, roles=roles)
     settings = {k: dict(v) for k, v in sc.hal_settings.items()}
@@ -213,14 +216,14 @@ def run_scenario(
     with create_rig(rig_cfg, scene=sc.scene) as rig:
         cell = Cell(rig, cell_cfg, perceiver)
         tree = build_tree(cell)
-        runner = Runner(cell, tree)
+        runner = Runner(cell, tree, paced=live is not None)
         recorder = None
         if log is not None:
             meta = {"scenario": sc.name, "seed": str(sc.seed), "roles": cell_cfg.roles}
             recorder = Recorder(
                 RecorderConfig(path=log, overwrite=True, metadata=meta, color_format="png")
             )
-        shift_log = ShiftLog(cell, recorder)
+        shift_log = ShiftLog(cell, recorder, live)
         runner.add_handler(shift_log)
         try:
             for hook in hooks or []:
@@ -284,11 +287,12 @@ def run_demo(
     compare: bool = True,
     boxes: int = 10,
     log: Path | None = None,
+    live: LiveView | None = None,
 ) -> Result:
     """A scenario; for ``clear``, also the same seed robot-only and human-only."""
     perceiver = perceiver or Perceiver()
     sc = make_scenario(name, seed, boxes=boxes)
-    result = run_scenario(sc, perceiver=perceiver, log=log)
+    result = run_scenario(sc, perceiver=perceiver, log=log, live=live)
     if name == "clear" and compare:
         result.robot_only_s = run_scenario(sc, perceiver=perceiver, roles="robot").makespan_s
         result.human_only_s = run_scenario(sc, perceiver=perceiver, roles="human").makespan_s

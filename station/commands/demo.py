@@ -33,6 +33,16 @@ def register(sub: SubParsers) -> None:
         help="record to this MCAP file (with --scenario all: one file per scenario, "
         "FILE-extract.mcap, ...)",
     )
+    d.add_argument(
+        "--foxglove-live",
+        type=int,
+        nargs="?",
+        const=8765,
+        default=None,
+        metavar="PORT",
+        help="also serve the channels live to Foxglove on ws://127.0.0.1:PORT (default 8765); "
+        "the run then keeps to the wall clock",
+    )
     d.add_argument("--json", action="store_true", help="print one JSON object")
     d.set_defaults(func=run_demo_cmd)
 
@@ -59,10 +69,32 @@ def _seeds(text: str) -> list[int]:
 
 def run_demo_cmd(args: argparse.Namespace) -> dict[str, Any]:
     from perception.perceive import Perceiver
-    from station.scenarios import SCENARIOS, make_scenario, run_demo
+    from station.scenarios import SCENARIOS
 
     names = list(SCENARIOS) if args.scenario == "all" else [args.scenario]
     perceiver = Perceiver()
+    live = None
+    if args.foxglove_live is not None:
+        from logbook.live import LiveView
+
+        live = LiveView(args.foxglove_live)
+        if not args.json:
+            print(f"live view: ws://127.0.0.1:{live.port} (Foxglove: Open connection)")
+    try:
+        results = _run_all(args, names, perceiver, live)
+    finally:
+        if live is not None:
+            live.close()
+    if len(results) == 1:
+        return results[0]
+    return {"scenarios": results}
+
+
+def _run_all(
+    args: argparse.Namespace, names: list[str], perceiver: Any, live: Any
+) -> list[dict[str, Any]]:
+    from station.scenarios import make_scenario, run_demo
+
     results = []
     for name in names:
         if not args.json:
@@ -75,13 +107,12 @@ def run_demo_cmd(args: argparse.Namespace) -> dict[str, Any]:
             compare=not args.no_compare,
             boxes=args.boxes,
             log=_log_path(args.log, name, len(names) > 1),
+            live=live,
         )
         if not args.json:
             _print_result(r.to_json())
         results.append(r.to_json())
-    if len(results) == 1:
-        return results[0]
-    return {"scenarios": results}
+    return results
 
 
 def _log_path(log: str | None, name: str, several: bool) -> Path | None:
