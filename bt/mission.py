@@ -425,21 +425,20 @@ def _ids(boxes: list[int]) -> str:
 
 def describe_split(plan: ExecPlan) -> tuple[str, tuple[tuple[str, int], ...]]:
     """What the robot says about a plan, and the person's share of it."""
-    robot = [s for s in plan.steps if s.agent == "robot"]
     human = tuple((s.action, s.box) for s in plan.steps if s.agent == "human")
     parts = []
-    r_ex = [s.box for s in robot if s.action == "extract"]
-    r_hold = [s.box for s in robot if s.action == "hold"]
-    if r_hold:
-        parts.append(f"I will hold {_ids(r_hold)}")
-    if r_ex:
-        parts.append(f"I will take {_ids(r_ex)}")
-    h_hold = [b for a, b in human if a == "hold"]
-    h_ex = [b for a, b in human if a == "extract"]
-    if h_hold:
-        parts.append(f"please hold {_ids(h_hold)}")
-    if h_ex:
-        parts.append(f"please take {_ids(h_ex)} when I ask")
+    for agent, me in (("robot", True), ("human", False)):
+        steps = [s for s in plan.steps if s.agent == agent]
+        held = [s.box for s in steps if s.action == "hold"]
+        taken = [s.box for s in steps if s.action == "extract" and s.box not in held]
+        if held:
+            verb = "I will hold" if me else "please hold"
+            parts.append(
+                f"{verb} {_ids(held)} and then take {'it' if len(held) == 1 else 'them'} away"
+            )
+        if taken:
+            verb = "I will take" if me else "please take"
+            parts.append(f"{verb} {_ids(taken)}" + ("" if me else " when I ask"))
     text = "; ".join(parts) or "Nothing to do"
     return text[0].upper() + text[1:], human
 

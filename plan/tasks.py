@@ -140,7 +140,9 @@ def _why(g: nx.DiGraph, order: list[int]) -> str:
             )
     if not reasons:
         return "no box rests on another here, so any order is safe"
-    return "; ".join(reasons) + ", so those come off first"
+    more = len(reasons) - 3
+    said = "; ".join(reasons[:3]) + (f"; and {more} more like that" if more > 0 else "")
+    return said + ", so those come off first"
 
 
 def _edges(brg: Brg) -> tuple[tuple[int, int], ...]:
