@@ -85,6 +85,9 @@ class SimOperatorConfig:
     arm_length_m: float = 0.65
     #: How far (m) from the system's ``at_m`` the person looks for the box meant.
     find_radius_m: float = 0.15
+    #: A person at a kiosk: a task ends when they say so (``confirm`` / ``refuse``),
+    #: not by the timers above.
+    manual: bool = False
     script: PersonScript | None = None
     faults: FaultConfig = field(default_factory=FaultConfig)
 
@@ -114,6 +117,8 @@ class SimOperator(Operator):
         #: (time, action) the scripted person will do, earliest first.
         self._agenda: list[tuple[float, str]] = []
         self._misbehaved = False
+        #: Tasks the person said they cannot do (manual mode), oldest first.
+        self._refused: list[OperatorTask] = []
         script = config.script
         if script is not None and script.request:
             self._agenda.append((script.request_at_s, "request"))
@@ -182,6 +187,45 @@ class SimOperator(Operator):
             self._require_configured("heard")
             out, self._heard = self._heard, []
             return out
+
+    # --- manual mode (a person at the kiosk) ----------------------------------------
+    def confirm(self) -> OperatorTask:
+        """The person says the current task is done (manual mode): it completes now.
+
+        Raises:
+            TaskRefused: no task is given, or the person is not in manual mode.
+        """
+        with self._lock:
+            self._require_active("confirm")
+            self.runtime.sync()
+            task = self._manual_task("confirm")
+            with self.runtime.lock:
+                self._complete(task)
+            return task
+
+    def refuse(self) -> OperatorTask:
+        """The person says they cannot do the current task: it ends unfinished.
+
+        The task is not counted as done; it is kept in :meth:`refused`.
+        """
+        with self._lock:
+            self._require_active("refuse")
+            task = self._manual_task("refuse")
+            self._refused.append(task)
+            self._task = None
+            return task
+
+    def refused(self) -> tuple[OperatorTask, ...]:
+        """Tasks the person refused (manual mode), oldest first."""
+        with self._lock:
+            return tuple(self._refused)
+
+    def _manual_task(self, what: str) -> OperatorTask:
+        if not self.config.manual:
+            raise TaskRefused(f"operator: {what} needs manual mode")
+        if self._task is None:
+            raise TaskRefused(f"operator: no task to {what}")
+        return self._task
 
     # --- internals ---------------------------------------------------------------
     def _start(
@@ -265,8 +309,11 @@ class SimOperator(Operator):
             _, action = self._agenda.pop(0)
             self._act(action, t)
         task = self._task
-        if task is None or t < task.done_s:
+        if task is None or t < task.done_s or self.config.manual:
             return
+        self._complete(task)
+
+    def _complete(self, task: OperatorTask) -> None:
         world = self.runtime.world
         box = task.box_id if task.world_box is None else task.world_box
         if box in world.box_ids():

@@ -1,0 +1,170 @@
+"""``shelfmate bench stop``: STOP latency from the HTTP request to the HAL's ``arm.stop()``.
+
+The kiosk runs for real (uvicorn on a free port, the live cell in real time, a
+clearing task under way); the arm's ``stop`` is wrapped to timestamp its call.
+Meanwhile the load threads keep the LLM (llama.cpp parses) and speech (pyttsx3
+syntheses, the kiosk's own TTS thread) busy. Each press is timed from just
+before the client sends ``POST /api/stop`` to the moment ``arm.stop()`` is entered.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from dataclasses import replace
+from pathlib import Path
+from tempfile import TemporaryDirectory
+from typing import Any
+
+import httpx
+import numpy as np
+
+from hal.errors import HalError
+from interaction.errors import InteractionError
+from station.kiosk.config import StationConfig, TtsConfig
+from station.kiosk.server import KioskServer
+
+TARGET_P99_MS = 100.0
+SENTENCE = (
+    "Please take boxes three, four, one and two when I ask; box four holds up box three, "
+    "so it comes off first. Is that OK?"
+)
+
+
+class _Load:
+    """Background work: LLM parses and TTS syntheses in a loop until stopped."""
+
+    def __init__(self, *, llm: bool, tts: bool, seed: int, boxes: int) -> None:
+        self.stop = threading.Event()
+        self.llm_calls: list[float] = []
+        self.tts_calls: list[float] = []
+        self.errors: list[str] = []
+        self.threads = []
+        if llm:
+            self.threads.append(threading.Thread(target=self._llm, args=(seed, boxes), daemon=True))
+        if tts:
+            self.threads.append(threading.Thread(target=self._tts, daemon=True))
+
+    def start(self) -> None:
+        for t in self.threads:
+            t.start()
+
+    def close(self) -> None:
+        self.stop.set()
+        for t in self.threads:
+            t.join(timeout=60)
+
+    def _llm(self, seed: int, boxes: int) -> None:
+        from interaction.llm import LlmConfig, LlmParser
+        from sim.generator import generate_scene
+
+        try:
+            scene = generate_scene(seed, boxes)
+            parser = LlmParser(LlmConfig())
+            parser.load()
+            while not self.stop.is_set():
+                t0 = time.perf_counter()
+                parser.parse("the box under the blue one please", scene, timeout_s=30)
+                self.llm_calls.append(time.perf_counter() - t0)
+        except (InteractionError, OSError, RuntimeError) as e:
+            self.errors.append(f"llm: {e}")
+
+    def _tts(self) -> None:
+        from interaction.speech.tts import TtsWorker
+
+        try:
+            with TemporaryDirectory(prefix="shelfmate-bench-tts-") as d, TtsWorker() as w:
+                while not self.stop.is_set():
+                    t0 = time.perf_counter()
+                    w.synthesize(SENTENCE, Path(d) / "load.wav")
+                    self.tts_calls.append(time.perf_counter() - t0)
+        except (InteractionError, OSError) as e:
+            self.errors.append(f"tts: {e}")
+
+
+def _pct(xs: list[float], q: float) -> float:
+    return round(float(np.percentile(xs, q)), 2) if xs else 0.0
+
+
+def bench_stop(
+    presses: int = 50,
+    *,
+    seed: int = 0,
+    boxes: int = 6,
+    llm: bool = True,
+    tts: bool = True,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Press STOP ``presses`` times through HTTP while the LLM and speech are busy."""
+    config = StationConfig(seed=seed, boxes=boxes, log_dir="", tts=TtsConfig(enabled=tts))
+    config = replace(config, bind=replace(config.bind, port=0))
+    rng = np.random.default_rng(seed)
+    load = _Load(llm=llm, tts=tts, seed=seed, boxes=boxes)
+    called: list[float] = []
+    latencies: list[float] = []
+    round_trips: list[float] = []
+    with KioskServer(config) as server:
+        arm = server.station.cell.rig.arm
+        original = arm.stop
+
+        def timed_stop() -> None:
+            called.append(time.perf_counter())
+            original()
+
+        setattr(arm, "stop", timed_stop)  # noqa: B010 (instance attribute: wraps the HAL call)
+        load.start()
+        with httpx.Client(base_url=server.url, timeout=10.0) as client:
+            r = client.post("/api/login", json={"name": "operator", "password": "operator"})
+            r.raise_for_status()
+            headers = {"X-CSRF-Token": r.json()["csrf"]}
+            client.post("/api/command", json={"text": "clear the shelf"}, headers=headers)
+            time.sleep(1.0)  # the task starts: perception and planning join the load
+            for i in range(presses):
+                time.sleep(float(rng.uniform(0.1, 0.3)))
+                n = len(called)
+                t0 = time.perf_counter()
+                client.post("/api/stop", headers=headers).raise_for_status()
+                t1 = time.perf_counter()
+                if len(called) > n:
+                    latencies.append((called[n] - t0) * 1e3)
+                round_trips.append((t1 - t0) * 1e3)
+                if i % 10 == 9:
+                    client.post(
+                        "/api/resume",
+                        json={"name": "supervisor", "password": "supervisor"},
+                        headers=headers,
+                    )
+                    client.post("/api/command", json={"text": "yes"}, headers=headers)
+                if progress:
+                    print(f"\rpress {i + 1}/{presses}", end="", flush=True)
+        if progress:
+            print()
+        moving = server.station.snapshot().arm_moving
+        setattr(arm, "stop", original)  # noqa: B010
+        load.close()
+    p99 = _pct(latencies, 99)
+    return {
+        "presses": presses,
+        "measured": len(latencies),
+        "stop_called_ms": {
+            "p50": _pct(latencies, 50),
+            "p99": p99,
+            "max": round(max(latencies), 2) if latencies else 0.0,
+        },
+        "round_trip_ms": {"p50": _pct(round_trips, 50), "p99": _pct(round_trips, 99)},
+        "target_p99_ms": TARGET_P99_MS,
+        "meets_target": bool(latencies) and p99 <= TARGET_P99_MS,
+        "arm_moving_after": moving,
+        "load": {
+            "llm": llm,
+            "llm_calls": len(load.llm_calls),
+            "llm_call_s": round(float(np.mean(load.llm_calls)), 2) if load.llm_calls else None,
+            "tts": tts,
+            "tts_syntheses": len(load.tts_calls),
+            "tts_s": round(float(np.mean(load.tts_calls)), 2) if load.tts_calls else None,
+            "errors": load.errors,
+        },
+    }
+
+
+__all__ = ["TARGET_P99_MS", "HalError", "bench_stop"]

@@ -1,0 +1,196 @@
+"""The station's TOML configuration, validated at start; errors name the key.
+
+::
+
+    backend = "sim"            # sim | real (real: not available yet)
+    seed = 0
+    boxes = 10
+    log_dir = "logs/station"   # "" for no recording
+    [bind]   host = "127.0.0.1"  port = 8080  allowed_hosts = []
+    [camera] view_hz = 2.0  serial = ""
+    [arm]    address = ""
+    [llm]    enabled = false  model_path = ""
+    [stt]    backend = "pocketsphinx"  model_dir = ""
+    [tts]    enabled = true  voice = "gmw/en-us"
+    [limits] max_body_bytes = 1000000  rate_per_min = 600  session_ttl_s = 28800
+    [[users]] name = "op"  role = "operator"  password = "dev-only"      # sim only
+    [[users]] name = "sup" role = "supervisor" password_hash = "pbkdf2_sha256$..."
+"""
+
+from __future__ import annotations
+
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from hal.config import from_mapping
+from hal.errors import ConfigError
+
+ROLES = ("operator", "supervisor")
+
+
+@dataclass(frozen=True, kw_only=True)
+class BindConfig:
+    host: str = "127.0.0.1"
+    port: int = 8080
+    #: Host header values accepted besides host, localhost and 127.0.0.1 (DNS rebinding).
+    allowed_hosts: tuple[str, ...] = ()
+
+    def __post_init__(self) -> None:
+        if not 0 <= self.port <= 65535:
+            raise ConfigError(f"bind.port must be within 0-65535, got {self.port}")
+        if not self.host:
+            raise ConfigError("bind.host must not be empty")
+
+
+@dataclass(frozen=True, kw_only=True)
+class CameraConfig:
+    #: How often the live view asks the camera for a frame (the tree also captures).
+    view_hz: float = 2.0
+    #: The RealSense serial number (real backend).
+    serial: str = ""
+
+    def __post_init__(self) -> None:
+        if not 0 < self.view_hz <= 15:
+            raise ConfigError(f"camera.view_hz must be within (0, 15], got {self.view_hz}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class ArmConfig:
+    #: The controller's address, host:port (real backend).
+    address: str = ""
+
+
+@dataclass(frozen=True, kw_only=True)
+class LlmConfig:
+    enabled: bool = False
+    #: A GGUF file; "" uses the packaged Gemma 3 270M.
+    model_path: str = ""
+
+
+@dataclass(frozen=True, kw_only=True)
+class SttConfig:
+    backend: str = "pocketsphinx"
+    #: The vosk model directory (vosk only).
+    model_dir: str = ""
+
+    def __post_init__(self) -> None:
+        if self.backend not in ("pocketsphinx", "vosk", "off"):
+            raise ConfigError(
+                f"stt.backend {self.backend!r} is unknown (allowed: pocketsphinx, vosk, off)"
+            )
+        if self.backend == "vosk" and not self.model_dir:
+            raise ConfigError("stt.model_dir is required for the vosk backend")
+
+
+@dataclass(frozen=True, kw_only=True)
+class TtsConfig:
+    enabled: bool = True
+    voice: str = "gmw/en-us"
+
+
+@dataclass(frozen=True, kw_only=True)
+class LimitsConfig:
+    #: Largest request body (a 10 s 16 kHz WAV is 320 kB).
+    max_body_bytes: int = 1_000_000
+    #: Requests per client per minute (the page polls ~7 per second).
+    rate_per_min: int = 1200
+    session_ttl_s: float = 8 * 3600.0
+
+    def __post_init__(self) -> None:
+        for name in ("max_body_bytes", "rate_per_min", "session_ttl_s"):
+            if not getattr(self, name) > 0:
+                raise ConfigError(f"limits.{name} must be > 0, got {getattr(self, name)}")
+
+
+@dataclass(frozen=True, kw_only=True)
+class UserConfig:
+    name: str
+    role: str = "operator"
+    #: ``pbkdf2_sha256$<iterations>$<salt hex>$<hash hex>`` (see security.hash_password).
+    password_hash: str = ""
+    #: A plain password: development on the simulated backend only.
+    password: str = ""
+
+    def __post_init__(self) -> None:
+        if not self.name:
+            raise ConfigError("users[].name must not be empty")
+        if self.role not in ROLES:
+            raise ConfigError(
+                f"users[{self.name}].role {self.role!r} is unknown (allowed: {', '.join(ROLES)})"
+            )
+        if bool(self.password_hash) == bool(self.password):
+            raise ConfigError(f"users[{self.name}] needs exactly one of password_hash, password")
+
+
+def _default_users() -> tuple[UserConfig, ...]:
+    return (
+        UserConfig(name="operator", role="operator", password="operator"),
+        UserConfig(name="supervisor", role="supervisor", password="supervisor"),
+    )
+
+
+@dataclass(frozen=True, kw_only=True)
+class StationConfig:
+    backend: str = "sim"
+    seed: int = 0
+    boxes: int = 10
+    log_dir: str = "logs/station"
+    bind: BindConfig = field(default_factory=BindConfig)
+    camera: CameraConfig = field(default_factory=CameraConfig)
+    arm: ArmConfig = field(default_factory=ArmConfig)
+    llm: LlmConfig = field(default_factory=LlmConfig)
+    stt: SttConfig = field(default_factory=SttConfig)
+    tts: TtsConfig = field(default_factory=TtsConfig)
+    limits: LimitsConfig = field(default_factory=LimitsConfig)
+    users: tuple[UserConfig, ...] = field(default_factory=_default_users)
+
+    def __post_init__(self) -> None:
+        if self.backend not in ("sim", "real"):
+            raise ConfigError(f"backend {self.backend!r} is unknown (allowed: sim, real)")
+        if self.backend == "real":
+            raise ConfigError(
+                "backend 'real' is not available yet (the Doosan and RealSense drivers are "
+                "not wired into the station); use backend = 'sim'"
+            )
+        if not 1 <= self.boxes <= 40:
+            raise ConfigError(f"boxes must be within 1-40, got {self.boxes}")
+        if not self.users:
+            raise ConfigError("users must list at least one user")
+        names = [u.name for u in self.users]
+        if len(set(names)) != len(names):
+            raise ConfigError("users: names must be unique")
+        if not any(u.role == "supervisor" for u in self.users):
+            raise ConfigError("users must include a supervisor (only they may resume)")
+
+    @property
+    def log_path(self) -> Path | None:
+        return Path(self.log_dir) if self.log_dir else None
+
+    def host_allowed(self) -> set[str]:
+        return {self.bind.host, "localhost", "127.0.0.1", "[::1]", *self.bind.allowed_hosts}
+
+
+def config_from_mapping(data: dict[str, Any]) -> StationConfig:
+    return from_mapping(StationConfig, data, "station")
+
+
+def load_config(path: str | Path | None, **overrides: Any) -> StationConfig:
+    """The station config from a TOML file (or defaults), with CLI overrides on top."""
+    data: dict[str, Any] = {}
+    if path is not None:
+        try:
+            with open(path, "rb") as f:
+                data = tomllib.load(f)
+        except tomllib.TOMLDecodeError as e:
+            raise ConfigError(f"{path}: not valid TOML ({e})") from e
+    bind = dict(data.get("bind", {}))
+    for key in ("host", "port"):
+        if overrides.get(key) is not None:
+            bind[key] = overrides[key]
+    if bind:
+        data["bind"] = bind
+    if overrides.get("seed") is not None:
+        data["seed"] = overrides["seed"]
+    return config_from_mapping(data)

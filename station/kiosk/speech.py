@@ -1,0 +1,127 @@
+"""Speech at the kiosk: the robot's sentences as WAV (TTS), the microphone's WAV as text (STT).
+
+TTS runs in :class:`interaction.speech.tts.TtsWorker` (pyttsx3 in its own process)
+fed by one thread, so a long synthesis never holds the web server or the tree.
+The newest :data:`KEEP` clips are kept in memory by dialogue sequence number.
+STT is created on first use (pocketsphinx with the command grammar, or vosk) and
+serialised by a lock.
+"""
+
+from __future__ import annotations
+
+import io
+import queue
+import tempfile
+import threading
+import wave
+from collections import OrderedDict
+from pathlib import Path
+
+import numpy as np
+
+from interaction.errors import InteractionError
+from interaction.speech.stt import SpeechToText, Transcript, create_stt
+from interaction.speech.stt import SttConfig as InteractionStt
+from interaction.speech.tts import TtsConfig as InteractionTts
+from interaction.speech.tts import TtsWorker
+from station.kiosk.config import StationConfig
+
+KEEP = 20
+
+
+class SpeechError(ValueError):
+    """Audio that cannot be decoded, or speech switched off."""
+
+
+def decode_wav(data: bytes) -> tuple[np.ndarray, int]:
+    """Mono samples in [-1, 1] and the rate of a 16-bit PCM WAV; raises SpeechError."""
+    try:
+        with wave.open(io.BytesIO(data), "rb") as w:
+            rate, width, channels = w.getframerate(), w.getsampwidth(), w.getnchannels()
+            raw = w.readframes(w.getnframes())
+    except (wave.Error, EOFError) as e:
+        raise SpeechError(f"not a PCM WAV file ({e})") from e
+    if width != 2:
+        raise SpeechError(f"{8 * width}-bit audio; 16-bit PCM is needed")
+    x = np.frombuffer(raw, dtype="<i2").astype(np.float64) / 32768.0
+    if channels > 1:
+        x = x.reshape(-1, channels).mean(axis=1)
+    return x, rate
+
+
+class KioskSpeech:
+    def __init__(self, config: StationConfig) -> None:
+        self.config = config
+        self._clips: OrderedDict[int, bytes] = OrderedDict()
+        self._lock = threading.Lock()
+        self._stt: SpeechToText | None = None
+        self._stt_lock = threading.Lock()
+        self._queue: queue.Queue[tuple[int, str] | None] = queue.Queue()
+        self._thread: threading.Thread | None = None
+        self._dir = tempfile.TemporaryDirectory(prefix="shelfmate-kiosk-tts-")
+        self.tts_error: str | None = None
+
+    # --- TTS ------------------------------------------------------------------------
+    def start(self) -> None:
+        if self.config.tts.enabled:
+            self._thread = threading.Thread(target=self._tts_main, name="kiosk-tts", daemon=True)
+            self._thread.start()
+
+    def say(self, seq: int, text: str) -> None:
+        """Queue a sentence of the robot (thread-safe, returns at once)."""
+        if self._thread is not None:
+            self._queue.put((seq, text))
+
+    def clip(self, seq: int) -> bytes | None:
+        with self._lock:
+            return self._clips.get(seq)
+
+    def ready(self) -> list[int]:
+        with self._lock:
+            return list(self._clips)
+
+    def _tts_main(self) -> None:
+        try:
+            worker = TtsWorker(InteractionTts(voice=self.config.tts.voice))
+            worker.start()
+        except (InteractionError, OSError) as e:
+            self.tts_error = str(e)
+            return
+        with worker:
+            while (item := self._queue.get()) is not None:
+                seq, text = item
+                path = Path(self._dir.name) / f"{seq}.wav"
+                try:
+                    worker.synthesize(text, path)
+                    data = path.read_bytes()
+                    path.unlink(missing_ok=True)
+                except (InteractionError, OSError) as e:
+                    self.tts_error = str(e)
+                    continue
+                with self._lock:
+                    self._clips[seq] = data
+                    while len(self._clips) > KEEP:
+                        self._clips.popitem(last=False)
+
+    # --- STT ------------------------------------------------------------------------
+    def transcribe(self, wav: bytes, box_ids: list[int] | None) -> Transcript:
+        if self.config.stt.backend == "off":
+            raise SpeechError("speech input is switched off (stt.backend = 'off')")
+        x, rate = decode_wav(wav)
+        with self._stt_lock:
+            if self._stt is None:
+                cfg = self.config.stt
+                self._stt = create_stt(
+                    InteractionStt(
+                        backend="vosk" if cfg.backend == "vosk" else "pocketsphinx",
+                        vosk_model_dir=Path(cfg.model_dir) if cfg.model_dir else None,
+                    ),
+                    box_ids=box_ids,
+                )
+            return self._stt.transcribe(x, rate)
+
+    def close(self) -> None:
+        if self._thread is not None:
+            self._queue.put(None)
+            self._thread.join(timeout=10)
+        self._dir.cleanup()
