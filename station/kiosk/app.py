@@ -404,7 +404,7 @@ def create_app(  # noqa: PLR0915 (one closure per route)
                         name=p.name,
                         bytes=st.st_size,
                         modified=st.st_mtime,
-                        recording=current is not None and p.name == current.name,
+                        recording=current is not None and p.name.startswith(current.stem),
                     )
                 )
         return LogsOut(log_dir=None if d is None else str(d), logs=out)

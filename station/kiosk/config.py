@@ -5,6 +5,7 @@
     backend = "sim"            # sim | real (real: not available yet)
     seed = 0
     boxes = 10
+    roles = "shared"           # shared | robot | human
     log_dir = "logs/station"   # "" for no recording
     [bind]   host = "127.0.0.1"  port = 8080  allowed_hosts = []
     [camera] view_hz = 2.0  serial = ""
@@ -136,6 +137,8 @@ class StationConfig:
     backend: str = "sim"
     seed: int = 0
     boxes: int = 10
+    #: Who may work: shared (robot and person), robot (robot only) or human (person only).
+    roles: str = "shared"
     log_dir: str = "logs/station"
     bind: BindConfig = field(default_factory=BindConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
@@ -154,6 +157,8 @@ class StationConfig:
                 "backend 'real' is not available yet (the Doosan and RealSense drivers are "
                 "not wired into the station); use backend = 'sim'"
             )
+        if self.roles not in ("shared", "robot", "human"):
+            raise ConfigError(f"roles {self.roles!r} is unknown (allowed: shared, robot, human)")
         if not 1 <= self.boxes <= 40:
             raise ConfigError(f"boxes must be within 1-40, got {self.boxes}")
         if not self.users:

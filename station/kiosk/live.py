@@ -150,7 +150,9 @@ class LiveStation:
                 raise
 
     def _run(self, rig: Rig) -> None:
-        cell = Cell(rig, CellConfig(lockstep=False), self.perceiver or Perceiver())
+        cell = Cell(
+            rig, CellConfig(lockstep=False, roles=self.config.roles), self.perceiver or Perceiver()
+        )
         tree = build_tree(cell)
         runner = Runner(cell, tree)
         recorder = None
