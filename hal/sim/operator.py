@@ -215,6 +215,16 @@ class SimOperator(Operator):
             self._task = None
             return task
 
+    def withdraw(self) -> OperatorTask | None:
+        """The system takes back the current task (a stop): it ends unfinished, unrecorded.
+
+        A hold already taken stays held (letting go is :meth:`release_hold`).
+        """
+        with self._lock:
+            self._require_active("withdraw")
+            task, self._task = self._task, None
+            return task
+
     def refused(self) -> tuple[OperatorTask, ...]:
         """Tasks the person refused (manual mode), oldest first."""
         with self._lock:

@@ -255,12 +255,18 @@ class LiveStation:
         self.cell.rig.operator.say(text)
 
     def stop(self) -> None:
-        """Stop the arm now (the HAL's stop) and latch the e-stop in the tree."""
+        """Stop the arm now (the HAL's stop), latch the e-stop in the tree, withdraw the
+        person's task."""
         cell = self.cell
         cell.rig.arm.stop()
         for fn in self.stop_listeners:
             fn()
         cell.press_stop()
+        # Everybody stops: the person's unfinished task is taken back (the tree asks
+        # again after the resume; its interrupted PersonStep cannot withdraw it).
+        op = cell.rig.operator
+        if isinstance(op, SimOperator) and op.config.manual:
+            op.withdraw()
 
     def resume(self) -> None:
         self.cell.press_resume()

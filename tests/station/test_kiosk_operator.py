@@ -56,3 +56,14 @@ def test_confirm_needs_manual_mode(runtime: SimRuntime, clock: SimClock) -> None
         person.extract(2)
         with pytest.raises(TaskRefused, match="manual"):
             person.confirm()
+
+
+def test_withdraw_takes_the_task_back_unrecorded(runtime: SimRuntime, clock: SimClock) -> None:
+    with SimOperator(SimOperatorConfig(manual=True), runtime) as person:
+        person.extract(2)
+        task = person.withdraw()
+        assert task is not None
+        assert task.box_id == 2
+        assert person.state().task is None
+        assert person.refused() == ()
+        assert person.withdraw() is None

@@ -1,0 +1,145 @@
+"""The kiosk in a real browser: Debian's chromium driven by Playwright (no browser download).
+
+One shift on seed 3 with 5 boxes (robot and person share the work): log in, ask to
+clear the shelf, answer the robot's proposal, press Done for the person's tasks,
+press STOP while the arm moves, resume as supervisor. Screenshots go to
+``out/kiosk/*.png``.
+"""
+
+from __future__ import annotations
+
+import shutil
+import time
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from station.kiosk.config import BindConfig, StationConfig, TtsConfig
+from station.kiosk.server import KioskServer
+
+pytestmark = pytest.mark.slow
+
+CHROMIUM = "/usr/bin/chromium"
+FLAGS = [
+    "--headless",
+    "--no-sandbox",
+    "--disable-gpu",
+    "--no-first-run",
+    "--disable-background-networking",
+    "--disable-component-update",
+    "--disable-sync",
+    "--autoplay-policy=no-user-gesture-required",
+]
+OUT = Path(__file__).resolve().parents[2] / "out" / "kiosk"
+
+playwright_api = pytest.importorskip("playwright.sync_api")
+if not shutil.which(CHROMIUM):
+    pytest.skip("Debian chromium is not installed", allow_module_level=True)
+
+
+@pytest.fixture(scope="module")
+def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[KioskServer]:
+    config = StationConfig(
+        seed=3,
+        boxes=5,
+        log_dir=str(tmp_path_factory.mktemp("kiosk-logs")),
+        bind=BindConfig(port=0),
+        tts=TtsConfig(enabled=True),
+    )
+    with KioskServer(config) as s:
+        yield s
+
+
+@pytest.fixture(scope="module")
+def browser() -> Iterator[Any]:
+    with playwright_api.sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=FLAGS)
+        yield b
+        b.close()
+
+
+def until(pred: Callable[[], bool], timeout_s: float, what: str) -> None:
+    deadline = time.monotonic() + timeout_s
+    while not pred():
+        if time.monotonic() > deadline:
+            raise AssertionError(f"timed out waiting for {what}")
+        time.sleep(0.05)
+
+
+def shot(page: Any, name: str) -> None:
+    OUT.mkdir(parents=True, exist_ok=True)
+    page.screenshot(path=str(OUT / f"{name}.png"))
+
+
+def test_a_shift_at_the_kiosk(server: KioskServer, browser: Any) -> None:
+    page = browser.new_page(viewport={"width": 1280, "height": 800})
+    errors: list[str] = []
+    page.on("pageerror", lambda e: errors.append(str(e)))
+    page.goto(server.url + "/")
+    page.wait_for_url("**/login")
+    shot(page, "01-login")
+    page.fill("#name", "operator")
+    page.fill("#password", "operator")
+    page.click("#login-button")
+    page.wait_for_selector("body.main.ready")
+
+    # The request, and the robot's question (its proposed split, ending in "OK?").
+    page.click("[data-say='clear the shelf']")
+    page.wait_for_selector(".msg.robot.asked", timeout=30_000)
+    page.wait_for_selector("#brg .node", timeout=10_000)
+    shot(page, "02-question")
+    page.click("[data-say='yes']")
+
+    # The person's tasks (Done) and the robot's motion (STOP).
+    station = server.station
+    arm = station.cell.rig.arm
+    stopped = False
+    done = 0
+    answered = max(d["seq"] for d in station.snapshot().dialogue if d["kind"] == "asked")
+    deadline = time.monotonic() + 45
+    while time.monotonic() < deadline:
+        snap = station.snapshot()
+        if not stopped and arm.state().moving:
+            shot(page, "03-robot-moving")
+            page.click("#stop")
+            until(lambda: not arm.state().moving, 2, "the arm to stop")
+            page.wait_for_selector("#stopped:not([hidden])", timeout=5_000)
+            shot(page, "04-stopped")
+            # An operator's session cannot resume; the supervisor types their password.
+            page.fill("#sup-name", "operator")
+            page.fill("#sup-password", "operator")
+            page.click("#resume-as")
+            page.wait_for_selector("#resume-error:has-text('supervisor')", timeout=5_000)
+            assert station.snapshot().hazards
+            page.fill("#sup-name", "supervisor")
+            page.fill("#sup-password", "supervisor")
+            page.click("#resume-as")
+            page.wait_for_selector("#stopped", state="hidden", timeout=10_000)
+            stopped = True
+        elif any(d["kind"] == "asked" and d["seq"] > answered for d in snap.dialogue):
+            # Asked again (a plan after the resume or after a replan): accept it.
+            answered = max(d["seq"] for d in snap.dialogue if d["kind"] == "asked")
+            page.click("[data-say='yes']")
+        elif snap.task is not None and page.is_enabled("#done"):
+            if done == 0:
+                shot(page, "05-person-task")
+            page.click("#done")
+            done += 1
+            until(lambda: station.snapshot().task is None, 5, "the task to end")
+        said = [d["text"] for d in snap.dialogue if d["source"] == "robot"]
+        if stopped and done and any("clear" in t and "shelf is" in t for t in said):
+            break
+        time.sleep(0.1)
+    shot(page, "06-end")
+    assert stopped, "the arm never moved, so STOP was not pressed mid-motion"
+    assert done >= 1, "no task for the person"
+    assert not errors, errors
+
+    page.goto(server.url + "/history")
+    page.wait_for_selector(".log-item")
+    page.click(".log-item")
+    page.frame_locator("#report").locator("h1").wait_for(timeout=30_000)
+    shot(page, "07-history")
+    page.close()
