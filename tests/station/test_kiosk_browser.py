@@ -73,6 +73,26 @@ def shot(page: Any, name: str) -> None:
     page.screenshot(path=str(OUT / f"{name}.png"))
 
 
+def stop_and_resume(page: Any, station: Any) -> None:
+    """STOP while the arm moves; an operator cannot resume, a supervisor can."""
+    arm = station.cell.rig.arm
+    shot(page, "03-robot-moving")
+    page.click("#stop")
+    until(lambda: not arm.state().moving, 2, "the arm to stop")
+    page.wait_for_selector("#stopped:not([hidden])", timeout=5_000)
+    shot(page, "04-stopped")
+    # An operator's session cannot resume; the supervisor types their password.
+    page.fill("#sup-name", "operator")
+    page.fill("#sup-password", "operator")
+    page.click("#resume-as")
+    page.wait_for_selector("#resume-error:has-text('supervisor')", timeout=5_000)
+    assert station.snapshot().hazards
+    page.fill("#sup-name", "supervisor")
+    page.fill("#sup-password", "supervisor")
+    page.click("#resume-as")
+    page.wait_for_selector("#stopped", state="hidden", timeout=10_000)
+
+
 def test_a_shift_at_the_kiosk(server: KioskServer, browser: Any) -> None:
     page = browser.new_page(viewport={"width": 1280, "height": 800})
     errors: list[str] = []
@@ -102,21 +122,7 @@ def test_a_shift_at_the_kiosk(server: KioskServer, browser: Any) -> None:
     while time.monotonic() < deadline:
         snap = station.snapshot()
         if not stopped and arm.state().moving:
-            shot(page, "03-robot-moving")
-            page.click("#stop")
-            until(lambda: not arm.state().moving, 2, "the arm to stop")
-            page.wait_for_selector("#stopped:not([hidden])", timeout=5_000)
-            shot(page, "04-stopped")
-            # An operator's session cannot resume; the supervisor types their password.
-            page.fill("#sup-name", "operator")
-            page.fill("#sup-password", "operator")
-            page.click("#resume-as")
-            page.wait_for_selector("#resume-error:has-text('supervisor')", timeout=5_000)
-            assert station.snapshot().hazards
-            page.fill("#sup-name", "supervisor")
-            page.fill("#sup-password", "supervisor")
-            page.click("#resume-as")
-            page.wait_for_selector("#stopped", state="hidden", timeout=10_000)
+            stop_and_resume(page, station)
             stopped = True
         elif any(d["kind"] == "asked" and d["seq"] > answered for d in snap.dialogue):
             # Asked again (a plan after the resume or after a replan): accept it.
