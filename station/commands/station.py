@@ -19,11 +19,11 @@ def register(sub: SubParsers) -> None:
 
     b = group(sub, "bench", "benchmarks (measured side by side in one run)")
     bs = b.add_parser("stop", help="kiosk STOP latency (HTTP -> arm.stop()) under load")
-    bs.add_argument("--presses", type=int, default=50)
+    bs.add_argument("--presses", type=int, default=100)
     bs.add_argument("--seed", type=int, default=0)
     bs.add_argument("--boxes", type=int, default=6)
     bs.add_argument("--no-llm", action="store_true", help="no LLM load")
-    bs.add_argument("--no-tts", action="store_true", help="no speech load")
+    bs.add_argument("--no-tts", action="store_true", help="no speech load (TTS and STT)")
     bs.add_argument("--json", action="store_true", help="print one JSON object")
     bs.set_defaults(func=run_bench_stop)
 
@@ -64,7 +64,8 @@ def run_bench_stop(args: argparse.Namespace) -> dict[str, Any]:
         print(f"HTTP round trip: p50 {rt['p50']} ms, p99 {rt['p99']} ms")
         print(
             f"load: {load['llm_calls']} LLM calls ({load['llm_call_s']} s each), "
-            f"{load['tts_syntheses']} TTS syntheses ({load['tts_s']} s each)"
+            f"{load['tts_syntheses']} TTS syntheses ({load['tts_s']} s each), "
+            f"{load['stt_decodes']} STT decodes ({load['stt_s']} s each)"
             + (f"; errors: {load['errors']}" if load["errors"] else "")
         )
     return r

@@ -353,7 +353,12 @@ def create_app(  # noqa: PLR0915 (one closure per route)
     # --- speech ----------------------------------------------------------------------------
     @app.post(
         "/api/speech",
-        responses={**ERRORS, 413: {"model": ErrorOut}, 422: {"model": ErrorOut}},
+        responses={
+            **ERRORS,
+            413: {"model": ErrorOut},
+            422: {"model": ErrorOut},
+            503: {"model": ErrorOut},
+        },
         openapi_extra={
             "requestBody": {
                 "required": True,
@@ -369,6 +374,8 @@ def create_app(  # noqa: PLR0915 (one closure per route)
             tr = await asyncio.to_thread(speech.transcribe, data, ids)
         except (SpeechError, InteractionError) as e:
             raise HTTPException(422, str(e)) from e
+        except (RuntimeError, TimeoutError) as e:  # the STT worker died or hung
+            raise HTTPException(503, f"speech recognition is unavailable: {e}") from e
         if tr.understood and tr.text:
             station.speak(tr.text)
         return SpeechOut(

@@ -2,8 +2,9 @@
 
 The kiosk runs for real (uvicorn on a free port, the live cell in real time, a
 clearing task under way); the arm's ``stop`` is wrapped to timestamp its call.
-Meanwhile the load threads keep the LLM (llama.cpp parses) and speech (pyttsx3
-syntheses, the kiosk's own TTS thread) busy. Each press is timed from just
+Meanwhile the load threads keep the LLM (llama.cpp parses) and speech busy
+(pyttsx3 syntheses in a loop, the kiosk's own TTS thread, and the kiosk's own
+speech-to-text decoding a WAV in a loop in the server process). Each press is timed from just
 before the client sends ``POST /api/stop`` to the moment ``arm.stop()`` is entered.
 """
 
@@ -23,6 +24,7 @@ from hal.errors import HalError
 from interaction.errors import InteractionError
 from station.kiosk.config import StationConfig, TtsConfig
 from station.kiosk.server import KioskServer
+from station.kiosk.speech import KioskSpeech
 
 TARGET_P99_MS = 100.0
 SENTENCE = (
@@ -34,16 +36,21 @@ SENTENCE = (
 class _Load:
     """Background work: LLM parses and TTS syntheses in a loop until stopped."""
 
-    def __init__(self, *, llm: bool, tts: bool, seed: int, boxes: int) -> None:
+    def __init__(
+        self, *, llm: bool, tts: bool, seed: int, boxes: int, speech: KioskSpeech | None
+    ) -> None:
         self.stop = threading.Event()
         self.llm_calls: list[float] = []
         self.tts_calls: list[float] = []
+        self.stt_calls: list[float] = []
         self.errors: list[str] = []
         self.threads = []
+        self.speech = speech
         if llm:
             self.threads.append(threading.Thread(target=self._llm, args=(seed, boxes), daemon=True))
         if tts:
             self.threads.append(threading.Thread(target=self._tts, daemon=True))
+            self.threads.append(threading.Thread(target=self._stt, daemon=True))
 
     def start(self) -> None:
         for t in self.threads:
@@ -72,14 +79,35 @@ class _Load:
     def _tts(self) -> None:
         from interaction.speech.tts import TtsWorker
 
-        try:
-            with TemporaryDirectory(prefix="shelfmate-bench-tts-") as d, TtsWorker() as w:
-                while not self.stop.is_set():
-                    t0 = time.perf_counter()
+        with TemporaryDirectory(prefix="shelfmate-bench-tts-") as d, TtsWorker() as w:
+            while not self.stop.is_set():
+                t0 = time.perf_counter()
+                try:
                     w.synthesize(SENTENCE, Path(d) / "load.wav")
-                    self.tts_calls.append(time.perf_counter() - t0)
-        except (InteractionError, OSError) as e:
-            self.errors.append(f"tts: {e}")
+                except (InteractionError, OSError) as e:
+                    self.errors.append(f"tts: {e}")
+                    continue
+                self.tts_calls.append(time.perf_counter() - t0)
+
+    def _stt(self) -> None:
+        """The kiosk's own speech-to-text (in the server process) decoding in a loop."""
+        from interaction.speech.tts import synthesize
+
+        assert self.speech is not None
+        with TemporaryDirectory(prefix="shelfmate-bench-stt-") as d:
+            try:
+                wav = synthesize("take box three please", Path(d) / "stt.wav").read_bytes()
+            except (InteractionError, OSError) as e:
+                self.errors.append(f"stt: {e}")
+                return
+        while not self.stop.is_set():
+            t0 = time.perf_counter()
+            try:
+                self.speech.transcribe(wav, None)
+            except (InteractionError, ValueError) as e:
+                self.errors.append(f"stt: {e}")
+                return
+            self.stt_calls.append(time.perf_counter() - t0)
 
 
 def _pct(xs: list[float], q: float) -> float:
@@ -87,7 +115,7 @@ def _pct(xs: list[float], q: float) -> float:
 
 
 def bench_stop(
-    presses: int = 50,
+    presses: int = 100,
     *,
     seed: int = 0,
     boxes: int = 6,
@@ -99,11 +127,11 @@ def bench_stop(
     config = StationConfig(seed=seed, boxes=boxes, log_dir="", tts=TtsConfig(enabled=tts))
     config = replace(config, bind=replace(config.bind, port=0))
     rng = np.random.default_rng(seed)
-    load = _Load(llm=llm, tts=tts, seed=seed, boxes=boxes)
     called: list[float] = []
     latencies: list[float] = []
     round_trips: list[float] = []
     with KioskServer(config) as server:
+        load = _Load(llm=llm, tts=tts, seed=seed, boxes=boxes, speech=server.speech)
         arm = server.station.cell.rig.arm
         original = arm.stop
 
@@ -162,7 +190,9 @@ def bench_stop(
             "tts": tts,
             "tts_syntheses": len(load.tts_calls),
             "tts_s": round(float(np.mean(load.tts_calls)), 2) if load.tts_calls else None,
-            "errors": load.errors,
+            "stt_decodes": len(load.stt_calls),
+            "stt_s": round(float(np.mean(load.stt_calls)), 2) if load.stt_calls else None,
+            "errors": sorted(set(load.errors))[:5],
         },
     }
 

@@ -3,18 +3,22 @@
 TTS runs in :class:`interaction.speech.tts.TtsWorker` (pyttsx3 in its own process)
 fed by one thread, so a long synthesis never holds the web server or the tree.
 The newest :data:`KEEP` clips are kept in memory by dialogue sequence number.
-STT is created on first use (pocketsphinx with the command grammar, or vosk) and
-serialised by a lock.
+STT runs in one spawned worker process (pocketsphinx holds the GIL while it
+decodes: in the server process a decode delays the STOP request by up to half a
+second); the recogniser is created there on first use (pocketsphinx with the
+command grammar for the boxes seen, or vosk) and kept while the boxes are the same.
 """
 
 from __future__ import annotations
 
 import io
+import multiprocessing
 import queue
 import tempfile
 import threading
 import wave
 from collections import OrderedDict
+from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
@@ -49,12 +53,35 @@ def decode_wav(data: bytes) -> tuple[np.ndarray, int]:
     return x, rate
 
 
+_WORKER_STT: dict[tuple[str, str, tuple[int, ...] | None], SpeechToText] = {}
+
+
+def _transcribe(
+    backend: str, model_dir: str, box_ids: tuple[int, ...] | None, wav: bytes
+) -> Transcript:
+    """In the STT worker process: decode the WAV with a cached recogniser."""
+    x, rate = decode_wav(wav)
+    key = (backend, model_dir, box_ids)
+    stt = _WORKER_STT.get(key)
+    if stt is None:
+        _WORKER_STT.clear()
+        stt = create_stt(
+            InteractionStt(
+                backend="vosk" if backend == "vosk" else "pocketsphinx",
+                vosk_model_dir=Path(model_dir) if model_dir else None,
+            ),
+            box_ids=list(box_ids) if box_ids is not None else None,
+        )
+        _WORKER_STT[key] = stt
+    return stt.transcribe(x, rate)
+
+
 class KioskSpeech:
     def __init__(self, config: StationConfig) -> None:
         self.config = config
         self._clips: OrderedDict[int, bytes] = OrderedDict()
         self._lock = threading.Lock()
-        self._stt: SpeechToText | None = None
+        self._stt: ProcessPoolExecutor | None = None
         self._stt_lock = threading.Lock()
         self._queue: queue.Queue[tuple[int, str] | None] = queue.Queue()
         self._thread: threading.Thread | None = None
@@ -105,22 +132,23 @@ class KioskSpeech:
 
     # --- STT ------------------------------------------------------------------------
     def transcribe(self, wav: bytes, box_ids: list[int] | None) -> Transcript:
+        """Text of a 16-bit PCM WAV (any rate); raises SpeechError or InteractionError."""
         if self.config.stt.backend == "off":
             raise SpeechError("speech input is switched off (stt.backend = 'off')")
-        x, rate = decode_wav(wav)
+        decode_wav(wav)  # bad audio is refused here, before the worker
         with self._stt_lock:
             if self._stt is None:
-                cfg = self.config.stt
-                self._stt = create_stt(
-                    InteractionStt(
-                        backend="vosk" if cfg.backend == "vosk" else "pocketsphinx",
-                        vosk_model_dir=Path(cfg.model_dir) if cfg.model_dir else None,
-                    ),
-                    box_ids=box_ids,
+                self._stt = ProcessPoolExecutor(
+                    max_workers=1, mp_context=multiprocessing.get_context("spawn")
                 )
-            return self._stt.transcribe(x, rate)
+            pool = self._stt
+        cfg = self.config.stt
+        ids = tuple(sorted(box_ids)) if box_ids else None
+        return pool.submit(_transcribe, cfg.backend, cfg.model_dir, ids, wav).result(timeout=60)
 
     def close(self) -> None:
+        if self._stt is not None:
+            self._stt.shutdown(wait=True, cancel_futures=True)
         if self._thread is not None:
             self._queue.put(None)
             self._thread.join(timeout=10)

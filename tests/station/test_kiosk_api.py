@@ -36,7 +36,7 @@ def kiosk_config(tmp: Path, **kw: Any) -> StationConfig:
         "log_dir": str(tmp / "logs"),
         "bind": BindConfig(allowed_hosts=("testserver",)),
         "tts": TtsConfig(enabled=False),
-        "limits": LimitsConfig(max_body_bytes=20_000),
+        "limits": LimitsConfig(max_body_bytes=200_000),
     }
     base.update(kw)
     return StationConfig(**base)
@@ -123,7 +123,7 @@ def test_oversized_body_is_413(kiosk: tuple[LiveStation, TestClient]) -> None:
     csrf = login(client)
     r = client.post(
         "/api/speech",
-        content=b"\0" * 30_000,
+        content=b"\0" * 300_000,
         headers={**csrf, "Content-Type": "audio/wav"},
     )
     assert r.status_code == 413
@@ -136,6 +136,28 @@ def test_bad_audio_is_422(kiosk: tuple[LiveStation, TestClient]) -> None:
         "/api/speech", content=b"not a wav", headers={**csrf, "Content-Type": "audio/wav"}
     )
     assert r.status_code == 422
+
+
+def test_spoken_command_is_heard_by_the_tree(
+    kiosk: tuple[LiveStation, TestClient], tmp_path: Path
+) -> None:
+    from interaction.speech.tts import synthesize
+
+    station, client = kiosk
+    csrf = login(client)
+    wav = synthesize("what are you doing", tmp_path / "say.wav").read_bytes()
+    r = client.post("/api/speech", content=wav, headers={**csrf, "Content-Type": "audio/wav"})
+    assert r.status_code == 200, r.text
+    out = r.json()
+    assert out["understood"], out
+    until(
+        lambda: any(
+            d["source"] == "speech" and d["text"] == out["text"]
+            for d in station.snapshot().dialogue
+        ),
+        5,
+        "the tree to hear it",
+    )
 
 
 def test_typed_command_reaches_the_tree_and_the_robot_answers(
@@ -152,8 +174,7 @@ def test_typed_command_reaches_the_tree_and_the_robot_answers(
 
     until(lambda: any("clear the shelf" in t for t in robot_said()), 30, "the robot's answer")
     heard = [d for d in station.snapshot().dialogue if d["kind"] == "heard"]
-    assert heard[0]["text"] == "clear the shelf"
-    assert heard[0]["source"] == "text"
+    assert any(d["text"] == "clear the shelf" and d["source"] == "text" for d in heard)
 
 
 def test_stop_stops_the_arm_and_resume_needs_a_supervisor(

@@ -64,7 +64,10 @@ def _wav(ctx: Any, value: Any) -> bytes:
 # Built at import (the cell starts in the fixture): the operations parametrize the tests.
 KIOSK = Kiosk()
 SCHEMA = schemathesis.openapi.from_asgi("/openapi.json", KIOSK.app)
-OPERATIONS = {op.label: op for op in (r.ok() for r in SCHEMA.get_all_operations())}
+OPERATIONS: dict[str, Any] = {}
+for _result in SCHEMA.get_all_operations():
+    _op = _result.ok()  # type: ignore[union-attr]  # an invalid schema raises here
+    OPERATIONS[_op.label] = _op
 LIMITS = settings(
     max_examples=10,
     deadline=None,
