@@ -73,6 +73,10 @@ def _transcribe(
             box_ids=list(box_ids) if box_ids is not None else None,
         )
         _WORKER_STT[key] = stt
+        # A fresh pocketsphinx decoder misses the first utterance of microphone audio
+        # (its cepstral mean starts from defaults; measured: "not a command", then the
+        # same audio decodes right), so it hears the first clip once before answering.
+        stt.transcribe(x, rate)
     return stt.transcribe(x, rate)
 
 
@@ -143,7 +147,10 @@ class KioskSpeech:
                 )
             pool = self._stt
         cfg = self.config.stt
-        ids = tuple(sorted(box_ids)) if box_ids else None
+        # The grammar's default ids (1-40) cover most shelves; a new decoder (and its
+        # warm-up) only when a box id goes past them.
+        top = max(box_ids) if box_ids else 0
+        ids = tuple(range(1, top + 1)) if top > 40 else None
         return pool.submit(_transcribe, cfg.backend, cfg.model_dir, ids, wav).result(timeout=60)
 
     def close(self) -> None:

@@ -53,11 +53,16 @@ def server(tmp_path_factory: pytest.TempPathFactory) -> Iterator[KioskServer]:
 
 
 @pytest.fixture(scope="module")
-def browser() -> Iterator[Any]:
+def pw() -> Iterator[Any]:
     with playwright_api.sync_playwright() as p:
-        b = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=FLAGS)
-        yield b
-        b.close()
+        yield p
+
+
+@pytest.fixture(scope="module")
+def browser(pw: Any) -> Iterator[Any]:
+    b = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=FLAGS)
+    yield b
+    b.close()
 
 
 def until(pred: Callable[[], bool], timeout_s: float, what: str) -> None:
@@ -71,6 +76,13 @@ def until(pred: Callable[[], bool], timeout_s: float, what: str) -> None:
 def shot(page: Any, name: str) -> None:
     OUT.mkdir(parents=True, exist_ok=True)
     page.screenshot(path=str(OUT / f"{name}.png"))
+
+
+def log_in(page: Any, name: str) -> None:
+    page.fill("#name", name)
+    page.fill("#password", name)
+    page.click("#login-button")
+    page.wait_for_selector("body.main.ready")
 
 
 def stop_and_resume(page: Any, station: Any) -> None:
@@ -96,14 +108,13 @@ def stop_and_resume(page: Any, station: Any) -> None:
 def test_a_shift_at_the_kiosk(server: KioskServer, browser: Any) -> None:
     page = browser.new_page(viewport={"width": 1280, "height": 800})
     errors: list[str] = []
+    audio: list[int] = []
     page.on("pageerror", lambda e: errors.append(str(e)))
+    page.on("response", lambda r: audio.append(r.status) if "/api/audio/" in r.url else None)
     page.goto(server.url + "/")
     page.wait_for_url("**/login")
     shot(page, "01-login")
-    page.fill("#name", "operator")
-    page.fill("#password", "operator")
-    page.click("#login-button")
-    page.wait_for_selector("body.main.ready")
+    log_in(page, "operator")
 
     # The request, and the robot's question (its proposed split, ending in "OK?").
     page.click("[data-say='clear the shelf']")
@@ -142,6 +153,7 @@ def test_a_shift_at_the_kiosk(server: KioskServer, browser: Any) -> None:
     assert stopped, "the arm never moved, so STOP was not pressed mid-motion"
     assert done >= 1, "no task for the person"
     assert not errors, errors
+    assert 200 in audio, "no spoken reply was played"
 
     page.goto(server.url + "/history")
     page.wait_for_selector(".log-item")
@@ -149,3 +161,52 @@ def test_a_shift_at_the_kiosk(server: KioskServer, browser: Any) -> None:
     page.frame_locator("#report").locator("h1").wait_for(timeout=30_000)
     shot(page, "07-history")
     page.close()
+
+
+@pytest.fixture
+def microphone_page(pw: Any, tmp_path: Path) -> Iterator[tuple[Any, float]]:
+    """A browser whose microphone plays a WAV of espeak-ng saying a command."""
+    import numpy as np
+
+    from interaction.speech.audio import read_wav, write_wav
+    from interaction.speech.tts import synthesize
+
+    x, rate = read_wav(synthesize("what are you doing", tmp_path / "said.wav"))
+    pad = np.zeros(int(0.3 * rate))
+    wav = write_wav(tmp_path / "mic.wav", np.concatenate([pad, x, np.zeros(2 * rate)]), rate)
+    flags = [
+        *FLAGS,
+        "--use-fake-ui-for-media-stream",
+        "--use-fake-device-for-media-stream",
+        f"--use-file-for-fake-audio-capture={wav}",
+    ]
+    b = pw.chromium.launch(executable_path=CHROMIUM, headless=True, args=flags)
+    page = b.new_page(viewport={"width": 1280, "height": 800})
+    yield page, 0.3 + len(x) / rate + 0.6
+    b.close()
+
+
+def test_push_to_talk_sends_speech_to_the_tree(
+    server: KioskServer, microphone_page: tuple[Any, float]
+) -> None:
+    page, hold_s = microphone_page
+    page.goto(server.url + "/login")
+    log_in(page, "operator")
+    page.wait_for_timeout(500)  # the first poll of the chat
+    n_before = page.locator(".msg.system, .msg.person").count()
+    page.hover("#talk")
+    page.mouse.down()
+    # Hold the button while the microphone plays the sentence (polled, with a deadline).
+    until(
+        lambda: float(page.get_attribute("#talk", "data-seconds") or 0) >= hold_s,
+        15,
+        "the microphone to play the sentence",
+    )
+    page.mouse.up()
+    msgs = page.locator(".msg.system, .msg.person")
+    until(lambda: msgs.count() > n_before, 15, "what was heard in the chat")
+    shot(page, "08-push-to-talk")
+    new = msgs.all_inner_texts()[n_before:]
+    assert any("what are you doing" in t for t in new), new
+    heard = [d for d in server.station.snapshot().dialogue if d["kind"] == "heard"]
+    assert any(d["source"] == "speech" and d["text"] == "what are you doing" for d in heard)

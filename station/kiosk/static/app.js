@@ -281,12 +281,20 @@ async function startTalk() {
   $("talk").classList.add("on");
   $("talk").textContent = "Listening...";
   try {
-    const stream = await navigator.mediaDevices.getUserMedia({ audio: true });
+    // No noise suppression or gain control: they distort speech for the recogniser.
+    const stream = await navigator.mediaDevices.getUserMedia({
+      audio: { channelCount: 1, echoCancellation: false, noiseSuppression: false, autoGainControl: false },
+    });
     const ctx = new AudioContext();
     const src = ctx.createMediaStreamSource(stream);
     const proc = ctx.createScriptProcessor(4096, 1, 1);
     const chunks = [];
-    proc.onaudioprocess = (e) => chunks.push(new Float32Array(e.inputBuffer.getChannelData(0)));
+    let samples = 0;
+    proc.onaudioprocess = (e) => {
+      chunks.push(new Float32Array(e.inputBuffer.getChannelData(0)));
+      samples += e.inputBuffer.length;
+      $("talk").dataset.seconds = (samples / ctx.sampleRate).toFixed(2); // for tests
+    };
     src.connect(proc);
     proc.connect(ctx.destination);
     rec = { stream, ctx, proc, chunks };
@@ -311,6 +319,7 @@ async function endTalk() {
   const rate = r.ctx.sampleRate;
   await r.ctx.close();
   const wav = encodeWav(downsample(r.chunks, rate, 16000), 16000);
+  $("talk").dataset.seconds = "0";
   try {
     const res = await api("/api/speech", wav, { "Content-Type": "audio/wav" });
     if (!res.understood) flash("Not understood (" + res.reason + ")");
