@@ -265,3 +265,11 @@ def test_config_errors_name_the_key(tmp_path: Path) -> None:
 def test_users_need_one_password_kind() -> None:
     with pytest.raises(ConfigError, match="exactly one"):
         UserConfig(name="a", password="x", password_hash="y")
+
+
+def test_the_example_config_loads() -> None:
+    import station.kiosk
+
+    example = Path(station.kiosk.__file__).parent / "station.example.toml"
+    cfg = load_config(example)
+    assert cfg == StationConfig()
