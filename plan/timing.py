@@ -1,9 +1,11 @@
 """Task durations for scheduling: the robot's from the simulated arm's motion model.
 
-A robot extraction is: a straight move from the drop zone (where the previous
-box went; home for the first) to 10 cm in front of the box's front face, a
-straight approach, grip, a straight pull-out by the box's depth plus 5 cm, a
-straight carry to the drop zone, release. Each motion's time
+A robot extraction is what the extract skill does: a straight move from the drop
+zone (where the previous box went; home for the first) to 10 cm in front of the
+box's front face, at full speed to 3 cm from it, the guarded approach at 4 cm/s
+to the face, grip, a straight pull-out by the box's depth plus 5 cm, a straight
+carry to the drop zone, release; plus one tick per move (the tree sees a move
+end at its next tick). `tests/plan/test_schedule.py` runs the skill and compares. Each motion's time
 comes from :mod:`hal.sim.kinematics` (the H2515's joint-speed limits and the
 collaborative TCP cap), exactly as the simulated arm would take it. The
 person's time per box comes from configuration (default 4 s).
@@ -20,7 +22,11 @@ from hal.sim.kinematics import TOOL_INTO_SHELF, ArmModel, Vec, linear_move_path,
 from sim.scene import Box, Scene
 
 APPROACH_M = 0.10
+GUARD_M = 0.03
+GUARD_SPEED_MPS = 0.04
 PULL_MARGIN_M = 0.05
+#: Moves of the extract skill; the tree notices each one's end at its next tick.
+EXTRACT_PHASES = 5
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -32,6 +38,7 @@ class TimingConfig:
     grip_s: float = 0.5
     release_s: float = 0.5
     drop_zone_m: tuple[float, float, float] = (1.15, -0.40, 0.45)
+    tick_s: float = 0.1
 
     def __post_init__(self) -> None:
         for name in ("human_extract_s", "grip_s", "release_s"):
@@ -60,14 +67,15 @@ def robot_extract_s(box: Box, config: TimingConfig | None = None) -> float | Non
         return None
     face = np.array([box.position[0], box.extent_y()[0], box.position[2]])
     waypoints = [
-        face - np.array([0.0, APPROACH_M, 0.0]),
-        face,
-        face - np.array([0.0, box.size[1] + PULL_MARGIN_M, 0.0]),
-        np.asarray(cfg.drop_zone_m),
+        (face - np.array([0.0, APPROACH_M, 0.0]), cap),
+        (face - np.array([0.0, GUARD_M, 0.0]), cap),
+        (face, min(cap, GUARD_SPEED_MPS)),
+        (face - np.array([0.0, box.size[1] + PULL_MARGIN_M, 0.0]), cap),
+        (np.asarray(cfg.drop_zone_m), cap),
     ]
-    total = cfg.grip_s + cfg.release_s
-    for p in waypoints:
-        move = linear_move_path(model, q, _pose(p), cap)
+    total = cfg.grip_s + cfg.release_s + EXTRACT_PHASES * cfg.tick_s
+    for p, speed in waypoints:
+        move = linear_move_path(model, q, _pose(p), speed)
         if move is None:
             return None
         q = move[0][-1]

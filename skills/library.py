@@ -31,6 +31,8 @@ class SkillConfig:
     """Distances in metres, speeds in m/s."""
 
     approach_m: float = 0.10
+    #: Full speed up to this far in front of the face as seen; then the guarded approach.
+    guard_m: float = 0.03
     approach_speed_mps: float = 0.04
     #: How far past the perceived face the guarded approach may go before giving up.
     contact_overshoot_m: float = 0.025
@@ -42,7 +44,13 @@ class SkillConfig:
     stow_pull_m: float = 0.40
 
     def __post_init__(self) -> None:
-        for name in ("approach_m", "approach_speed_mps", "contact_overshoot_m", "back_off_m"):
+        for name in (
+            "approach_m",
+            "guard_m",
+            "approach_speed_mps",
+            "contact_overshoot_m",
+            "back_off_m",
+        ):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"SkillConfig.{name} must be > 0, got {getattr(self, name)!r}")
         if len(self.home_q_deg) != 6:
@@ -93,9 +101,13 @@ def _out_of_shelf(y_front_m: float) -> Callable[[Effectors], Position]:
 
 
 def _approach(box: BoxTarget, cfg: SkillConfig) -> list[MoveLinear | VacuumOn | GuardedApproach]:
+    """Straight to 10 cm in front of the face, at full speed to ``guard_m`` from it, then
+    slowly with the vacuum on until the cup grips (the face may be a little off)."""
     pre = _offset(box.face_m, -cfg.approach_m)
+    near = _offset(box.face_m, -cfg.guard_m)
     return [
         MoveLinear("approach", lambda fx: pre),
+        MoveLinear("close in", lambda fx: near),
         VacuumOn(),
         GuardedApproach(
             "contact",

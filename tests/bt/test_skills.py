@@ -83,7 +83,12 @@ def test_stabilise_skill_ends_holding_the_box(rig: Rig, scene: Scene) -> None:
 def test_cancel_stops_the_arm_at_once_and_keeps_the_vacuum(rig: Rig, scene: Scene) -> None:
     skill = extract_skill(Effectors(rig.arm, rig.suction), BoxTarget.of(scene.box(_top(scene))))
     skill.start()
-    for _ in range(40):
+    for _ in range(40):  # into the pull-out, the arm moving
+        skill.poll()
+        rig.clock.advance(0.1)  # type: ignore[attr-defined]
+    for _ in range(50):
+        if rig.arm.state().moving:
+            break
         skill.poll()
         rig.clock.advance(0.1)  # type: ignore[attr-defined]
     assert rig.arm.state().moving

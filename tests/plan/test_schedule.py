@@ -9,7 +9,6 @@ import pytest
 from hal.clock import SimClock
 from hal.sim.arm import SimArm, SimArmConfig
 from hal.sim.kinematics import TOOL_INTO_SHELF
-from hal.sim.runtime import SimRuntime
 from hal.types import Pose
 from plan.graph import build_graph
 from plan.schedule import (
@@ -21,7 +20,7 @@ from plan.schedule import (
     schedule_fixed,
     x_gap_m,
 )
-from plan.timing import APPROACH_M, PULL_MARGIN_M, TimingConfig, robot_extract_s
+from plan.timing import TimingConfig, robot_extract_s
 from sim.scene import Box, Scene
 
 
@@ -127,33 +126,36 @@ def test_a_box_nobody_can_reach_is_an_error() -> None:
         schedule_clearing(build_graph(deps), scene, {1: math.inf}, {1: math.inf})
 
 
-def test_robot_times_are_what_the_simulated_arm_takes() -> None:
-    box = Box(id=1, size=(0.2, 0.2, 0.2), position=(0.3, 0.1, 0.5))
+def test_robot_times_are_what_the_extract_skill_takes() -> None:
+    """The planner's robot time is the extract skill's, run tick by tick on the sim arm."""
+    from hal.factory import RigConfig, create_rig
+    from skills import BoxTarget, Status, extract_skill
+    from skills.base import Effectors
+
+    box = Box(id=1, size=(0.2, 0.2, 0.2), position=(0.3, 0.1, 0.5 - 0.4))
     cfg = TimingConfig()
     planned = robot_extract_s(box, cfg)
     assert planned is not None
-    scene = Scene(boxes=(box,))
-    clock = SimClock()
-    runtime = SimRuntime(scene, clock)
-    try:
-        with SimArm(cfg.arm, runtime) as arm:
-            arm.move_linear(Pose(cfg.drop_zone_m, TOOL_INTO_SHELF))
-            _wait(arm, clock)
-            t0 = clock.now()
-            face_y = 0.0
-            for p in [
-                (0.3, face_y - APPROACH_M, 0.5),
-                (0.3, face_y, 0.5),
-                (0.3, face_y - 0.2 - PULL_MARGIN_M, 0.5),
-                cfg.drop_zone_m,
-            ]:
-                arm.move_linear(Pose(p, TOOL_INTO_SHELF))
-                _wait(arm, clock)
-            measured = clock.now() - t0 + cfg.grip_s + cfg.release_s
-    finally:
-        runtime.close()
-    assert measured == pytest.approx(planned, abs=0.1)
-    assert 5.0 < planned < 15.0
+    with create_rig(RigConfig(), scene=Scene(boxes=(box,))) as rig:
+        clock = rig.clock
+        assert isinstance(clock, SimClock)
+        rig.arm.move_linear(Pose(cfg.drop_zone_m, TOOL_INTO_SHELF))
+        while rig.arm.state().moving:
+            clock.advance(cfg.tick_s)
+        # The target is where the skill grips (near the face's top); the time model
+        # uses the face centre: same travel within a few centimetres.
+        skill = extract_skill(Effectors(rig.arm, rig.suction), BoxTarget.of(box))
+        t0 = clock.now()
+        skill.start()
+        for _ in range(1000):
+            p = skill.poll()
+            if p.status is not Status.RUNNING:
+                break
+            clock.advance(cfg.tick_s)
+        assert p.status is Status.SUCCESS, p.reason
+        measured = clock.now() - t0 + cfg.grip_s + cfg.release_s  # the sim cup grips at once
+    assert measured == pytest.approx(planned, abs=0.6)
+    assert 5.0 < planned < 20.0
 
 
 def _wait(arm: SimArm, clock: SimClock) -> None:
