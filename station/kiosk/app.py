@@ -25,6 +25,8 @@ from pydantic import BaseModel, Field
 
 from hal.errors import HalError
 from interaction.errors import InteractionError
+from interaction.parser import parse
+from interaction.types import Intent
 from logbook.errors import LogbookError
 from station.kiosk.config import StationConfig
 from station.kiosk.live import LiveStation, StationError, render_view
@@ -307,11 +309,18 @@ def create_app(  # noqa: PLR0915 (one closure per route)
     def view(s: Auth) -> Response:
         return Response(render_view(station.snapshot()), media_type="image/jpeg")
 
+    def _resume_words(text: str, s: Session) -> None:
+        # "resume" typed or said reaches the tree's input behaviour, which resumes:
+        # the supervisor rule must hold for words too.
+        if s.role != "supervisor" and parse(text).intent is Intent.RESUME:
+            raise HTTPException(403, "resuming after a stop needs a supervisor")
+
     @app.post("/api/command", responses=ERRORS)
     def command(body: CommandIn, s: Change) -> Ack:
         text = body.text.strip()
         if not text:
             raise HTTPException(422, "empty command")
+        _resume_words(text, s)
         station.type_text(text)
         return Ack(ok=True, message=f"sent: {text}")
 
@@ -377,6 +386,7 @@ def create_app(  # noqa: PLR0915 (one closure per route)
         except (RuntimeError, TimeoutError) as e:  # the STT worker died or hung
             raise HTTPException(503, f"speech recognition is unavailable: {e}") from e
         if tr.understood and tr.text:
+            _resume_words(tr.text, s)
             station.speak(tr.text)
         return SpeechOut(
             understood=tr.understood,

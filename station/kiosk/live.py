@@ -70,6 +70,9 @@ class Snapshot:
     feedback: str = ""
     hazards: list[dict[str, str]] = field(default_factory=list)
     arm_moving: bool = False
+    #: The cup's position (shelf frame, m): drawn in the view (the simulated arm is not
+    #: rendered by the camera).
+    tcp_m: tuple[float, float, float] | None = None
     dialogue: list[dict[str, Any]] = field(default_factory=list)
     task: dict[str, Any] | None = None
     person_steps: list[dict[str, Any]] = field(default_factory=list)
@@ -227,6 +230,7 @@ class LiveStation:
             s.feedback = tip.feedback_message if tip is not None else ""
             s.hazards = [{"kind": h.kind, "message": h.message} for h in cell.hazards.active()]
             s.arm_moving = bool(arm.moving)
+            s.tcp_m = arm.tcp.position_m
             s.dialogue = (s.dialogue + new)[-MAX_DIALOGUE:]
             s.task = task
             s.person_steps = _person_steps(plan, st.done, st.task, refused)
@@ -390,6 +394,7 @@ def render_view(snap: Snapshot, *, quality: int = 80) -> bytes:
 def _draw_boxes(img: np.ndarray, frame: Frame, snap: Snapshot) -> None:
     scene = snap.scene
     if scene is None:
+        _draw_cup(img, frame, snap)
         return
     roles = box_roles(snap.plan)
     target = snap.plan.get("target") if snap.plan else None
@@ -424,3 +429,19 @@ def _draw_boxes(img: np.ndarray, frame: Frame, snap: Snapshot) -> None:
     if snap.point is not None:
         u, v = _project(frame, np.array([snap.point]))[0]
         cv2.drawMarker(img, (int(u), int(v)), (255, 0, 255), cv2.MARKER_CROSS, 28, 3)
+    _draw_cup(img, frame, snap)
+
+
+def _draw_cup(img: np.ndarray, frame: Frame, snap: Snapshot) -> None:
+    """The suction cup as a ring (the simulated camera does not render the arm)."""
+    if snap.tcp_m is None:
+        return
+    uv = _project(frame, np.array([snap.tcp_m]))[0]
+    k = frame.intrinsics
+    if not (0 <= uv[0] < k.width and 0 <= uv[1] < k.height):
+        return
+    centre = (int(uv[0]), int(uv[1]))
+    colour = ROLE_BGR["robot"]
+    cv2.circle(img, centre, 14, (255, 255, 255), 5)
+    cv2.circle(img, centre, 14, colour, 3)
+    cv2.putText(img, "cup", (centre[0] + 18, centre[1] + 6), 0, 0.6, (255, 255, 255), 2)

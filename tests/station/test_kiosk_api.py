@@ -195,6 +195,9 @@ def test_stop_stops_the_arm_and_resume_needs_a_supervisor(
     assert client.post("/api/resume", json={}, headers=csrf).status_code == 403
     r = client.post("/api/resume", json={"name": "operator", "password": "operator"}, headers=csrf)
     assert r.status_code == 403
+    # Nor by saying or typing "resume": the words reach the tree, which would resume.
+    r = client.post("/api/command", json={"text": "resume"}, headers=csrf)
+    assert r.status_code == 403
     time.sleep(0.3)  # a few ticks: nothing may resume
     assert client.get("/api/state").json()["stopped"]
     assert not arm.state().moving

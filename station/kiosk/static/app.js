@@ -68,6 +68,7 @@ function render(s) {
   const status = s.stopped ? "STOPPED" : (s.tip ? s.tip + (s.feedback ? ": " + s.feedback : "") : "");
   $("status").textContent = s.running ? status : "the cell is not running";
   $("status").classList.toggle("alarm", s.stopped);
+  $("arm").hidden = !s.arm_moving;
   renderDialogue(s.dialogue);
   renderStop(s);
   renderTask(s);
@@ -265,7 +266,14 @@ $("resume-form").addEventListener("submit", async (ev) => {
 for (const [id, path] of [["done", "/api/task/done"], ["cant", "/api/task/cant"]]) {
   $(id).addEventListener("click", async () => {
     if (!currentTask) return;
-    try { await api(path, { box: currentTask.box }); } catch (e) { flash(e.message); }
+    const box = currentTask.box;
+    try {
+      await api(path, { box });
+      if (id === "cant") {
+        flash("You can't do box " + box + ". If the robot keeps waiting, press STOP; " +
+          "a supervisor resumes and it plans again.");
+      }
+    } catch (e) { flash(e.message); }
   });
 }
 $("logout").addEventListener("click", async () => {
