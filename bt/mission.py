@@ -113,6 +113,10 @@ def publish_perception(cell: Cell, frame: Frame, perception: Perception) -> None
     cell.outbox.put("scene", {"scene": perception.scene, "t_s": cell.clock.now()})
 
 
+def _distance(a: tuple[float, float, float], b: tuple[float, float, float]) -> float:
+    return float(sum((x - y) ** 2 for x, y in zip(a, b, strict=True)) ** 0.5)
+
+
 def _point_of(p: PointingResult) -> tuple[float, float, float] | None:
     return p.point_m if p.pointing and p.point_m is not None else None
 
@@ -243,9 +247,12 @@ class Disambiguate(CellBehaviour):
     """Ground the request; ask (or ask to point) until one box is meant.
 
     SUCCESS with ``goal`` set. RUNNING while waiting for an answer (a new frame is
-    perceived with each answer, for the pointing arm). FAILURE when the request is
-    not a task, after ``max_questions`` questions, or when nobody answers within
-    ``answer_timeout_s``.
+    perceived with each answer, for the pointing arm). When pointing leaves two or
+    more boxes possible (or after a question), the robot proposes them one at a
+    time, highlighted ("Do you mean box 7, the red one? OK?"): yes takes it, no
+    moves to the next. FAILURE when the request is not a task, after
+    ``max_questions`` questions, when no proposal was right, or when nobody answers
+    within ``answer_timeout_s``.
     """
 
     keys = ("request", "goal", "inbox", "scene", "scene_fresh", "point", "failure")
@@ -256,9 +263,13 @@ class Disambiguate(CellBehaviour):
         self.waiting_since: float | None = None
         self.answer: str | None = None
         self.asked = 0
+        self.proposals: list[int] = []
+        self.proposed: int | None = None
+        self.text = ""
 
     def initialise(self) -> None:
         self.waiting_since, self.answer, self.asked = None, None, 0
+        self.proposals, self.proposed = [], None
         self.cell.dialogue.pending = None
 
     def update(self) -> Status:
@@ -267,6 +278,9 @@ class Disambiguate(CellBehaviour):
         if self.waiting_since is None:
             return self._ground(self.bb.request, self.bb.point)
         if self.answer is None:
+            if self.bb.inbox and self.proposed is not None:
+                answer, self.bb.inbox = self.bb.inbox[0], self.bb.inbox[1:]
+                return self._confirmed(answer)
             if self.bb.inbox:
                 self.answer, self.bb.inbox = self.bb.inbox[0], self.bb.inbox[1:]
                 self.run.start()  # the answer may come with a pointing arm: look again
@@ -297,6 +311,12 @@ class Disambiguate(CellBehaviour):
             kind = self.cell.config.extract_kind
             return self._goal(kind, g.target, text)
         if g.question is not None and g.intent in (Intent.EXTRACT, Intent.STABILISE):
+            if len(g.candidates) >= 2 and (point is not None or self.asked >= 1):
+                ids = list(g.candidates)
+                if point is not None:  # nearest to where the arm points first
+                    ids.sort(key=lambda b: _distance(face_of(self.bb.scene, b), point))
+                self.proposals, self.text = ids[:4], text
+                return self._propose()
             if self.asked >= self.cell.config.max_questions:
                 self.cell.say("I still cannot tell which box you mean; please start again.")
                 return self.fail(f"still ambiguous after {self.asked} questions")
@@ -306,6 +326,35 @@ class Disambiguate(CellBehaviour):
             return Status.RUNNING
         self.cell.say(g.reply or "Sorry, I did not understand that.")
         return self.fail(f"not a task: {text!r} ({g.intent.value})")
+
+    def _propose(self) -> Status:
+        """Highlight the next candidate and ask whether it is the one."""
+        rig, scene = self.cell.rig, self.bb.scene
+        if not self.proposals:
+            rig.operator.show(None)
+            self.cell.say("Then I cannot tell which box you mean; please start again.")
+            return self.fail("none of the boxes proposed was the one meant")
+        box = self.proposals.pop(0)
+        self.proposed = box
+        rig.operator.show(box, at_m=face_of(scene, box))
+        colour = scene.box(box).color
+        self.cell.say(f"Do you mean box {box}, the {colour} one I highlight? OK?", asked=True)
+        self.waiting_since = self.now()
+        return Status.RUNNING
+
+    def _confirmed(self, answer: str) -> Status:
+        box, self.proposed = self.proposed, None
+        intent = _yes_no(answer)
+        if intent is Intent.YES and box is not None:
+            self.cell.rig.operator.show(None)
+            self.cell.dialogue.pending = None
+            return self._goal(self.cell.config.extract_kind, box, self.text)
+        if intent is Intent.NO:
+            return self._propose()
+        self.proposals = []  # something else: take it as a new answer
+        self.answer = answer
+        self.run.start()
+        return Status.RUNNING
 
     def _goal(self, kind: str, target: int | None, text: str) -> Status:
         goal = Goal(next(self.cell.task_ids), kind, target, text)

@@ -234,6 +234,9 @@ class PersonStep(StepBehaviour):
 
     def progress(self) -> tuple[Status, str | None]:
         st = self.cell.rig.operator.state()
+        if len(st.done) <= self.n_done and st.task is None:
+            # The task ended without being done: the person said they cannot.
+            return Status.FAILURE, f"the person could not {self.step.action} box {self.step.box}"
         if len(st.done) <= self.n_done:
             self.feedback_message = f"the person is on box {self.step.box}"
             return Status.RUNNING, None

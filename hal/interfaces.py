@@ -144,5 +144,9 @@ class Operator(Device, abc.ABC):
         """The robot says a sentence to the person (speech and the kiosk)."""
 
     @abc.abstractmethod
+    def show(self, box_id: int | None, *, at_m: tuple[float, float, float] | None = None) -> None:
+        """Highlight a box for the person (the kiosk's overlay); None clears it."""
+
+    @abc.abstractmethod
     def heard(self) -> list[Utterance]:
         """Sentences said since the last call (drained)."""

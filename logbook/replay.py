@@ -287,6 +287,9 @@ class ReplayOperator(Operator):
     def tell(self, text: str) -> None:
         self._note("tell", text)
 
+    def show(self, box_id: int | None, *, at_m: tuple[float, float, float] | None = None) -> None:
+        self._note("show", box_id)
+
     def heard(self) -> list[Utterance]:
         with self._lock:
             self._require_configured("heard")

@@ -40,7 +40,9 @@ class PersonScript:
     The robot's sentences are read by convention: one that asks to ``point`` is
     answered by pointing at ``target`` and saying ``pointing_reply``; any other
     question about which box (``which`` / ``do you mean``) the same way; a
-    proposal (ending in ``OK?``) with ``accept`` ("yes", "no" or "silent").
+    question ending in ``OK?`` while a box is highlighted (``show``) with "yes" when
+    it is ``target`` and "no" otherwise; any other proposal ending in ``OK?`` with
+    ``accept`` ("yes", "no" or "silent").
 
     Attributes:
         request: what the person says at ``request_at_s`` ("" for nothing).
@@ -117,6 +119,8 @@ class SimOperator(Operator):
         #: (time, action) the scripted person will do, earliest first.
         self._agenda: list[tuple[float, str]] = []
         self._misbehaved = False
+        #: The ground-truth box the robot highlights (-1: none there), or None.
+        self._shown: int | None = None
         #: Tasks the person said they cannot do (manual mode), oldest first.
         self._refused: list[OperatorTask] = []
         script = config.script
@@ -153,6 +157,19 @@ class SimOperator(Operator):
 
     def hold(self, box_id: int, *, at_m: tuple[float, float, float] | None = None) -> None:
         self._start("hold", box_id, self.config.hold_s, at_m)
+
+    def show(self, box_id: int | None, *, at_m: tuple[float, float, float] | None = None) -> None:
+        with self._lock:
+            self._require_active("show")
+            self.runtime.sync()
+            self._shown = None
+            if box_id is None:
+                return
+            with self.runtime.lock:
+                try:
+                    self._shown = self._find(box_id, at_m)
+                except TaskRefused:
+                    self._shown = -1  # shown where no box is: not the one meant
 
     def tell(self, text: str) -> None:
         with self._lock:
@@ -347,7 +364,11 @@ class SimOperator(Operator):
                 self._agenda.append((now + script.resume_after_s, "say:resume"))
                 self._agenda.sort(key=lambda a: a[0])
             return
-        if "point" in low or "which" in low or "do you mean" in low:
+        if low.rstrip().endswith("ok?") and self._shown is not None:
+            meant = self._shown == script.target  # "is this the box you mean?"
+            self._shown = None
+            action = "" if script.answer == "silent" else f"say:{'yes' if meant else 'no'}"
+        elif "point" in low or "which" in low or "do you mean" in low:
             action = "point" if script.answer == "point" else ""
         elif low.rstrip().endswith("ok?"):
             action = "" if script.accept == "silent" else f"say:{script.accept}"
