@@ -14,6 +14,7 @@ import queue
 from dataclasses import dataclass, field
 from typing import Any
 
+from bt.commands import LoggedArm
 from bt.services import CameraStream, Hazards, MotionMonitor, Outbox, Workers
 from hal.errors import ConfigError
 from hal.factory import Rig
@@ -85,13 +86,15 @@ class Cell:
         self.rig = rig
         self.config = config or CellConfig()
         self.clock = rig.clock
-        self.fx = Effectors(rig.arm, rig.suction)
+        self.outbox = Outbox()
+        #: The arm as the tree commands it (each command also logged).
+        self.arm = LoggedArm(rig.arm, self.outbox, rig.clock)
+        self.fx = Effectors(self.arm, rig.suction)
         self.workers = Workers(rig.clock, lockstep=self.config.lockstep)
         self.stream = CameraStream(
             rig.camera, rig.clock, monitor_period_s=self.config.monitor_period_s
         )
         self.hazards = Hazards()
-        self.outbox = Outbox()
         self.monitor = MotionMonitor(self.config.motion_threshold_m)
         self.perceiver = perceiver or Perceiver(self.config.perception)
         self.dialogue = Dialogue()

@@ -61,7 +61,7 @@ class ReadInputs(CellBehaviour):
         return Status.SUCCESS
 
     def _stop(self, why: str) -> None:
-        self.cell.rig.arm.stop()  # at once, before the guard's branch even runs
+        self.cell.arm.stop()  # at once, before the guard's branch even runs
         self.cell.hazards.raise_("estop", f"stop requested by {why}", self.now())
 
 
@@ -114,7 +114,7 @@ class SafeStop(CellBehaviour):
 
     def initialise(self) -> None:
         cell = self.cell
-        cell.rig.arm.stop()
+        cell.arm.stop()
         active = cell.hazards.active()
         for h in active:
             cell.outbox.put(

@@ -20,6 +20,7 @@ CHANNELS = {
     "/hal/camera/color",
     "/hal/camera/depth",
     "/hal/camera/info",
+    "/hal/arm/command",
     "/hal/arm/state",
     "/hal/suction",
     "/hal/operator",
