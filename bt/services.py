@@ -33,6 +33,7 @@ from hal.clock import Clock
 from hal.errors import CameraError, HalError
 from hal.interfaces import RGBDCamera
 from hal.types import Frame
+from perception.geometry import project
 from sim.scene import Scene
 
 
@@ -303,18 +304,16 @@ def face_mask(
 ) -> npt.NDArray[np.bool_]:
     """Pixels of the central part of a box's front face (a shrunken rectangle)."""
     k = frame.intrinsics
-    T_cam_shelf = np.linalg.inv(frame.T_shelf_cam)
     hx, hz = size_m[0] * shrink / 2, size_m[2] * shrink / 2
     corners = np.array(
         [
-            [centre_m[0] + sx * hx, y_front_m, centre_m[2] + sz * hz, 1.0]
+            [centre_m[0] + sx * hx, y_front_m, centre_m[2] + sz * hz]
             for sx in (-1, 1)
             for sz in (-1, 1)
         ]
     )
-    cam = (T_cam_shelf @ corners.T).T
-    u = k.fx * cam[:, 0] / cam[:, 2] + k.cx
-    v = k.fy * cam[:, 1] / cam[:, 2] + k.cy
+    uv = project(frame, corners)
+    u, v = uv[:, 0], uv[:, 1]
     mask = np.zeros((k.height, k.width), dtype=bool)
     u0, u1 = int(max(0, np.floor(u.min()))), int(min(k.width, np.ceil(u.max())))
     v0, v1 = int(max(0, np.floor(v.min()))), int(min(k.height, np.ceil(v.max())))

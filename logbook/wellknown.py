@@ -21,20 +21,8 @@ import numpy as np
 import numpy.typing as npt
 from foxglove import messages as fm
 
-from sim.scene import Scene
+from sim.scene import PALETTE_RGB, Scene
 
-#: RGB in 0..1 per scene colour (the simulator's palette, repeated so that logbook
-#: does not import PyBullet through sim.world).
-PALETTE_RGB: dict[str, tuple[float, float, float]] = {
-    "brown": (0.62, 0.45, 0.28),
-    "white": (0.92, 0.92, 0.90),
-    "blue": (0.15, 0.30, 0.75),
-    "red": (0.78, 0.13, 0.12),
-    "green": (0.16, 0.58, 0.22),
-    "yellow": (0.93, 0.80, 0.15),
-    "black": (0.08, 0.08, 0.08),
-    "gray": (0.50, 0.50, 0.52),
-}
 SHELF_RGBA = (0.30, 0.33, 0.38, 0.6)
 BOARD_THICKNESS_M = 0.02
 SCENE_FRAME = "shelf"

@@ -33,8 +33,8 @@ from hal.sim.operator import SimOperator, SimOperatorConfig
 from hal.sim.runtime import SimRuntime
 from sim.camera import CameraPose, Intrinsics, render
 from sim.generator import generate_scene
-from sim.scene import Scene
-from sim.world import PALETTE_RGB, ShelfWorld
+from sim.scene import PALETTE_RGB, Scene
+from sim.world import ShelfWorld
 
 #: Seeds used for training data start here; evaluation uses seeds 0 .. N-1 below it.
 TRAIN_FIRST_SEED = 100_000

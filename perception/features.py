@@ -29,7 +29,7 @@ from sim.scene import COLORS, Shelf
 
 #: Front-face colour of each palette colour as the simulated camera renders it
 #: (CIE Lab, L 0-100), measured on rendered frames with the default light
-#: (docs/perception.md). The palette's RGB (sim.world.PALETTE_RGB) is darker on camera.
+#: (docs/perception.md). The palette's RGB (sim.scene.PALETTE_RGB) is darker on camera.
 PALETTE_LAB: dict[str, tuple[float, float, float]] = {
     "brown": (42.4, 10.0, 26.0),
     "white": (77.3, -1.0, 2.0),

@@ -23,7 +23,18 @@ from pathlib import Path
 from typing import Any
 
 SCENE_VERSION = 1
-COLORS: tuple[str, ...] = ("brown", "white", "blue", "red", "green", "yellow", "black", "gray")
+#: RGB in 0..1 of each scene colour (what the simulated camera sees).
+PALETTE_RGB: dict[str, tuple[float, float, float]] = {
+    "brown": (0.62, 0.45, 0.28),
+    "white": (0.92, 0.92, 0.90),
+    "blue": (0.15, 0.30, 0.75),
+    "red": (0.78, 0.13, 0.12),
+    "green": (0.16, 0.58, 0.22),
+    "yellow": (0.93, 0.80, 0.15),
+    "black": (0.08, 0.08, 0.08),
+    "gray": (0.50, 0.50, 0.52),
+}
+COLORS: tuple[str, ...] = tuple(PALETTE_RGB)
 #: Tolerance for "inside the shelf" checks: perception and physics both leave
 #: sub-millimetre residue at the walls and boards.
 BOUNDS_TOL_M = 0.002

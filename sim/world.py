@@ -23,22 +23,11 @@ import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
 from sim._quiet import quiet_c_output
-from sim.scene import Box, Scene, SceneError, Shelf
+from sim.scene import PALETTE_RGB, Box, Scene, SceneError, Shelf
 
 BOARD_THICKNESS_M = 0.02
 PANEL_THICKNESS_M = 0.02
 
-#: RGB in 0..1 for the scene palette (what the simulated camera sees).
-PALETTE_RGB: dict[str, tuple[float, float, float]] = {
-    "brown": (0.62, 0.45, 0.28),
-    "white": (0.92, 0.92, 0.90),
-    "blue": (0.15, 0.30, 0.75),
-    "red": (0.78, 0.13, 0.12),
-    "green": (0.16, 0.58, 0.22),
-    "yellow": (0.93, 0.80, 0.15),
-    "black": (0.08, 0.08, 0.08),
-    "gray": (0.50, 0.50, 0.52),
-}
 SHELF_RGB = (0.30, 0.33, 0.38)
 LABEL_RGB = (0.97, 0.97, 0.97)
 WALL_RGB = (0.80, 0.78, 0.72)

@@ -7,6 +7,7 @@ decoded at all (so it can never become a motion intent).
 
 from __future__ import annotations
 
+import io
 import wave
 from pathlib import Path
 
@@ -25,9 +26,14 @@ NOISE_FLOOR_RMS = 60 / 32768
 
 
 def read_wav(path: str | Path) -> tuple[npt.NDArray[np.float64], int]:
-    """Mono samples in [-1, 1] and the sample rate; raises AudioError."""
+    """Mono samples in [-1, 1] and the sample rate of a WAV file; raises AudioError."""
+    return decode_wav(Path(path).read_bytes(), str(path))
+
+
+def decode_wav(data: bytes, name: str = "audio") -> tuple[npt.NDArray[np.float64], int]:
+    """Mono samples in [-1, 1] and the sample rate of 16-bit PCM WAV bytes; raises AudioError."""
     try:
-        with wave.open(str(path), "rb") as w:
+        with wave.open(io.BytesIO(data), "rb") as w:
             rate, width, channels, n = (
                 w.getframerate(),
                 w.getsampwidth(),
@@ -36,9 +42,9 @@ def read_wav(path: str | Path) -> tuple[npt.NDArray[np.float64], int]:
             )
             raw = w.readframes(n)
     except (wave.Error, EOFError) as e:
-        raise AudioError(f"{path}: not a PCM WAV file ({e})") from e
+        raise AudioError(f"{name}: not a PCM WAV file ({e})") from e
     if width != 2:
-        raise AudioError(f"{path}: {8 * width}-bit audio; 16-bit PCM is needed")
+        raise AudioError(f"{name}: {8 * width}-bit audio; 16-bit PCM is needed")
     x = np.frombuffer(raw, dtype="<i2").astype(np.float64) / 32768.0
     if channels > 1:
         x = x.reshape(-1, channels).mean(axis=1)

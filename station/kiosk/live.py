@@ -39,6 +39,7 @@ from hal.factory import DeviceSpec, Rig, RigConfig, create_rig
 from hal.sim.operator import SimOperator
 from hal.types import Frame, OperatorTask
 from logbook.recorder import Recorder, RecorderConfig
+from perception.geometry import project
 from perception.perceive import Perceiver
 from plan.tasks import ExecPlan
 from sim.generator import generate_scene
@@ -234,7 +235,7 @@ class LiveStation:
             s.dialogue = (s.dialogue + new)[-MAX_DIALOGUE:]
             s.task = task
             s.person_steps = _person_steps(plan, st.done, st.task, refused)
-            s.plan = None if plan is None else _plan_json(plan)
+            s.plan = None if plan is None else plan.to_json()
             s.scene, s.point, s.frame = scene, self._bb.point, cell.stream.latest
             s.refused = len(refused)
         if self.on_said is not None:
@@ -310,19 +311,6 @@ class LiveStation:
             time.sleep(0.05)
 
 
-def _plan_json(plan: ExecPlan) -> dict[str, Any]:
-    return {
-        "kind": plan.kind,
-        "target": plan.target,
-        "steps": [s.to_json() for s in plan.steps],
-        "sequence": list(plan.sequence),
-        "support": list(plan.support),
-        "edges": [[int(a), int(b)] for a, b in plan.edges],
-        "why": plan.why,
-        "makespan_s": round(plan.makespan_s, 1),
-    }
-
-
 def _person_steps(
     plan: ExecPlan | None,
     done: tuple[OperatorTask, ...],
@@ -363,18 +351,6 @@ def box_roles(plan: dict[str, Any] | None) -> dict[int, str]:
     return roles
 
 
-def _project(frame: Frame, pts: np.ndarray) -> np.ndarray:
-    """Shelf-frame points (n, 3) to pixel (u, v) (n, 2)."""
-    k = frame.intrinsics
-    T_cam_shelf = np.linalg.inv(frame.T_shelf_cam)
-    h = np.c_[pts, np.ones(len(pts))]
-    cam = (T_cam_shelf @ h.T).T
-    u = k.fx * cam[:, 0] / cam[:, 2] + k.cx
-    v = k.fy * cam[:, 1] / cam[:, 2] + k.cy
-    out: np.ndarray = np.c_[u, v]
-    return out
-
-
 def render_view(snap: Snapshot, *, quality: int = 80) -> bytes:
     """The latest camera frame with box overlays, as JPEG (a placeholder without a frame)."""
     frame = snap.frame
@@ -411,7 +387,7 @@ def _draw_boxes(img: np.ndarray, frame: Frame, snap: Snapshot) -> None:
                 [cx - w / 2, y, cz + h / 2],
             ]
         )
-        uv = _project(frame, corners).round().astype(np.int32)
+        uv = project(frame, corners).round().astype(np.int32)
         role = roles.get(b.id, "none")
         colour = ROLE_BGR[role]
         thick = 4 if b.id in (target, current) else 2
@@ -427,7 +403,7 @@ def _draw_boxes(img: np.ndarray, frame: Frame, snap: Snapshot) -> None:
         if b.id == target:
             cv2.putText(img, "target", (x0 - 10, y0 - 6), 0, 0.6, (0, 0, 255), 2)
     if snap.point is not None:
-        u, v = _project(frame, np.array([snap.point]))[0]
+        u, v = project(frame, np.array([snap.point]))[0]
         cv2.drawMarker(img, (int(u), int(v)), (255, 0, 255), cv2.MARKER_CROSS, 28, 3)
     _draw_cup(img, frame, snap)
 
@@ -436,7 +412,7 @@ def _draw_cup(img: np.ndarray, frame: Frame, snap: Snapshot) -> None:
     """The suction cup as a ring (the simulated camera does not render the arm)."""
     if snap.tcp_m is None:
         return
-    uv = _project(frame, np.array([snap.tcp_m]))[0]
+    uv = project(frame, np.array([snap.tcp_m]))[0]
     k = frame.intrinsics
     if not (0 <= uv[0] < k.width and 0 <= uv[1] < k.height):
         return

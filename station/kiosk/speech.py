@@ -11,19 +11,18 @@ command grammar for the boxes seen, or vosk) and kept while the boxes are the sa
 
 from __future__ import annotations
 
-import io
 import multiprocessing
 import queue
 import tempfile
 import threading
-import wave
 from collections import OrderedDict
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
 import numpy as np
 
-from interaction.errors import InteractionError
+from interaction.errors import AudioError, InteractionError
+from interaction.speech import audio
 from interaction.speech.stt import SpeechToText, Transcript, create_stt
 from interaction.speech.stt import SttConfig as InteractionStt
 from interaction.speech.tts import TtsConfig as InteractionTts
@@ -40,17 +39,9 @@ class SpeechError(ValueError):
 def decode_wav(data: bytes) -> tuple[np.ndarray, int]:
     """Mono samples in [-1, 1] and the rate of a 16-bit PCM WAV; raises SpeechError."""
     try:
-        with wave.open(io.BytesIO(data), "rb") as w:
-            rate, width, channels = w.getframerate(), w.getsampwidth(), w.getnchannels()
-            raw = w.readframes(w.getnframes())
-    except (wave.Error, EOFError) as e:
-        raise SpeechError(f"not a PCM WAV file ({e})") from e
-    if width != 2:
-        raise SpeechError(f"{8 * width}-bit audio; 16-bit PCM is needed")
-    x = np.frombuffer(raw, dtype="<i2").astype(np.float64) / 32768.0
-    if channels > 1:
-        x = x.reshape(-1, channels).mean(axis=1)
-    return x, rate
+        return audio.decode_wav(data, "the recording")
+    except AudioError as e:
+        raise SpeechError(str(e)) from e
 
 
 _WORKER_STT: dict[tuple[str, str, tuple[int, ...] | None], SpeechToText] = {}
