@@ -14,8 +14,9 @@ from py_trees.common import Status
 
 from bt.base import CellBehaviour
 from bt.cell import Cell
-from bt.services import FrameTicket, Job
+from bt.services import FrameTicket, Job, MotionMonitor, WatchRegions
 from hal.types import Frame
+from interaction.parser import parse
 from interaction.types import Intent
 from perception.perceive import Perceiver, Perception
 from perception.pointing import PointingResult
@@ -23,8 +24,8 @@ from plan.graph import PlanError
 from plan.tasks import ExecPlan, PlanRequest, make_plan
 from sim.scene import Scene
 from sim.twin import UnstableSceneError
+from skills import BoxTarget, retreat_home_skill, stow_skill
 from skills import Status as SkillStatus
-from skills import retreat_home_skill, stow_skill
 from skills.base import Skill
 
 
@@ -38,12 +39,27 @@ class Goal:
     text: str
 
 
+@dataclass(frozen=True)
+class Look:
+    """What one look at the shelf gave: the scene, the pointing, the faces to watch."""
+
+    frame: Frame
+    perception: Perception
+    pointing: PointingResult
+    watch: WatchRegions
+
+
 def perceive_frame(
-    perceiver: Perceiver, frame: Frame, previous: Scene | None, held: frozenset[int]
-) -> tuple[Perception, PointingResult]:
-    """The worker job: scene and pointing from one frame."""
+    perceiver: Perceiver,
+    monitor: MotionMonitor,
+    frame: Frame,
+    previous: Scene | None,
+    held: frozenset[int],
+) -> Look:
+    """The worker job: scene, pointing and watched faces from one frame."""
     perception = perceiver.perceive(frame, previous, held)
-    return perception, perceiver.point(frame, perception)
+    pointing = perceiver.point(frame, perception)
+    return Look(frame, perception, pointing, monitor.regions(frame, perception.scene))
 
 
 class PerceptionRun:
@@ -54,7 +70,7 @@ class PerceptionRun:
         self.ticket: FrameTicket | None = None
         self.job: Job | None = None
         self.error: str | None = None
-        self.result: tuple[Perception, PointingResult] | None = None
+        self.result: Look | None = None
 
     def start(self) -> None:
         self.ticket, self.job, self.error, self.result = (
@@ -74,11 +90,11 @@ class PerceptionRun:
             if self.ticket.frame is None:
                 self.error = f"no camera frame: {self.ticket.error}"
                 return True
-            self.frame = self.ticket.frame
             self.job = self.cell.workers.submit(
                 "perceive",
                 perceive_frame,
                 self.cell.perceiver,
+                self.cell.monitor,
                 self.ticket.frame,
                 previous,
                 frozenset(self.cell.held_boxes),
@@ -98,8 +114,10 @@ class PerceptionRun:
         self.ticket = None
 
 
-def publish_perception(cell: Cell, frame: Frame, perception: Perception) -> None:
-    cell.monitor.set_reference(frame, perception.scene)
+def publish_perception(cell: Cell, look: Look) -> None:
+    """Watch the new faces and log the scene (cheap: the job did the work)."""
+    frame, perception = look.frame, look.perception
+    cell.monitor.watch(look.watch)
     cell.outbox.put(
         "/perception/scene_json",
         {
@@ -225,7 +243,8 @@ class Perceive(CellBehaviour):
         if self.run.error is not None:
             return self.fail(self.run.error)
         assert self.run.result is not None
-        perception, pointing = self.run.result
+        look = self.run.result
+        perception, pointing = look.perception, look.pointing
         if self.clear_view and pointing.pointing and self.blocked < self.MAX_BLOCKED:
             self.blocked += 1  # an arm held out toward the shelf hides boxes
             if self.blocked == 1:
@@ -233,7 +252,7 @@ class Perceive(CellBehaviour):
             self.run.start()
             self.feedback_message = "waiting for a clear view"
             return Status.RUNNING
-        publish_perception(self.cell, self.run.frame, perception)
+        publish_perception(self.cell, look)
         self.bb.scene, self.bb.scene_fresh = perception.scene, True
         self.bb.point = _point_of(pointing)
         return Status.SUCCESS
@@ -295,8 +314,9 @@ class Disambiguate(CellBehaviour):
         if self.run.error is not None:
             return self.fail(self.run.error)
         assert self.run.result is not None
-        perception, pointing = self.run.result
-        publish_perception(self.cell, self.run.frame, perception)
+        look = self.run.result
+        perception, pointing = look.perception, look.pointing
+        publish_perception(self.cell, look)
         self.bb.scene, self.bb.scene_fresh = perception.scene, True
         self.bb.point = _point_of(pointing)
         answer, self.answer = self.answer, None
@@ -538,8 +558,6 @@ class Allocate(CellBehaviour):
 
 
 def _yes_no(text: str) -> Intent | None:
-    from interaction.parser import parse
-
     intent = parse(text).intent
     return intent if intent in (Intent.YES, Intent.NO) else None
 
@@ -627,10 +645,4 @@ def _finish(cell: Cell, goal: Goal, state: str, reason: str | None) -> None:
 
 def face_of(scene: Scene, box_id: int) -> tuple[float, float, float]:
     """Where on the box's front face to grip or to show the person (near its top)."""
-    from skills import BoxTarget
-
     return BoxTarget.of(scene.box(box_id)).face_m
-
-
-def x_extent(scene: Scene, box_id: int) -> tuple[float, float]:
-    return scene.box(box_id).extent_x()

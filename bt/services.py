@@ -123,10 +123,6 @@ class Workers:
             due = [j for j in self._jobs if j.ready_at_s <= now + 1e-9]
         cf.wait([j.future for j in due])
 
-    def busy(self) -> int:
-        with self._lock:
-            return sum(1 for j in self._jobs if not j.future.done())
-
     def shutdown(self) -> None:
         for j in self._jobs:
             j.cancel()
@@ -208,7 +204,6 @@ class Hazards:
     def __init__(self) -> None:
         self._active: dict[str, Hazard] = {}
         self._lock = threading.Lock()
-        self.raised_log: list[Hazard] = []
 
     def raise_(self, kind: str, message: str, t_s: float) -> bool:
         """Latch a hazard; True when it is new."""
@@ -217,7 +212,6 @@ class Hazards:
                 return False
             h = Hazard(kind, message, t_s)
             self._active[kind] = h
-            self.raised_log.append(h)
             return True
 
     def active(self) -> list[Hazard]:
@@ -247,6 +241,10 @@ class Outbox:
         return out
 
 
+#: box id -> (face region in the image, its reference depth in metres)
+WatchRegions = dict[int, tuple[npt.NDArray[np.bool_], float]]
+
+
 class MotionMonitor:
     """Watches the front faces of the boxes nobody is working on for unexpected motion.
 
@@ -259,12 +257,13 @@ class MotionMonitor:
 
     def __init__(self, threshold_m: float = 0.03) -> None:
         self.threshold_m = threshold_m
-        self._ref: dict[int, tuple[npt.NDArray[np.bool_], float]] = {}
+        self._ref: WatchRegions = {}
 
-    def set_reference(self, frame: Frame, scene: Scene) -> None:
-        """Watch the boxes whose face region is one flat face in this frame (a region
-        that mixes depths, as an inferred box's does, cannot tell motion apart)."""
-        self._ref = {}
+    def regions(self, frame: Frame, scene: Scene) -> WatchRegions:
+        """The boxes to watch and their reference depth: those whose face region is one
+        flat face in this frame (a region that mixes depths, as an inferred box's
+        does, cannot tell motion apart). Pure; run it with the perception job."""
+        out: WatchRegions = {}
         for box in scene.boxes:
             mask = face_mask(frame, box.position, box.size, box.extent_y()[0])
             vals = frame.depth_m[mask]
@@ -273,7 +272,11 @@ class MotionMonitor:
                 continue
             q25, q50, q75 = np.percentile(vals, [25, 50, 75])
             if q75 - q25 <= self.threshold_m / 3:
-                self._ref[box.id] = (mask, float(q50))
+                out[box.id] = (mask, float(q50))
+        return out
+
+    def watch(self, regions: WatchRegions) -> None:
+        self._ref = regions
 
     def clear(self) -> None:
         self._ref = {}

@@ -18,7 +18,7 @@ from py_trees.common import Status
 
 from bt.base import CellBehaviour
 from bt.cell import Cell
-from bt.mission import PerceptionRun, face_of, publish_perception, x_extent
+from bt.mission import PerceptionRun, face_of, publish_perception
 from hal.errors import HalError
 from plan.schedule import x_gap_m
 from plan.tasks import ExecPlan, Step
@@ -117,9 +117,8 @@ class StepBehaviour(CellBehaviour):
         other = "human" if self.step.agent == "robot" else "robot"
         box = self.board.active.get(other)
         if box is not None and box in self.board.scene.ids():
-            gap = x_gap_m(
-                x_extent(self.board.scene, self.step.box), x_extent(self.board.scene, box)
-            )
+            scene = self.board.scene
+            gap = x_gap_m(scene.box(self.step.box).extent_x(), scene.box(box).extent_x())
             if gap < self.cell.config.min_gap_m:
                 return f"waiting for room: the {other} works at box {box}"
         return None
@@ -154,8 +153,8 @@ class StepBehaviour(CellBehaviour):
         if self.run.error is not None:
             return self.fail(f"{self.name}: {self.run.error}")
         assert self.run.result is not None
-        perception, _ = self.run.result
-        publish_perception(self.cell, self.run.frame, perception)
+        perception = self.run.result.perception
+        publish_perception(self.cell, self.run.result)
         problem = compare(
             self.board.scene,
             perception.scene,

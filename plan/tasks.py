@@ -11,14 +11,15 @@ process and its result is logged as JSON.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+import time
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import networkx as nx
 
 from plan.graph import CycleError, PlanError, removal_set, safe_sequence, top_first
 from plan.pipeline import Brg, PlanConfig, measure, plan_clearing
-from plan.schedule import Schedule
+from plan.schedule import Schedule, ScheduleError
 from plan.timing import robot_times
 from sim.scene import Scene
 from sim.twin import Twin
@@ -121,12 +122,10 @@ def _extract_steps(
     ]
 
 
-def _owner(boxes: list[int], robot_s: dict[int, float], roles: str) -> dict[int, str]:
-    if roles == "human":
+def _owner(boxes: list[int], robot_s: dict[int, float], person_only: bool) -> dict[int, str]:
+    """The robot takes each box it can reach, unless the person works alone."""
+    if person_only:
         return dict.fromkeys(boxes, "human")
-    unreachable = [b for b in boxes if math.isinf(robot_s[b])]
-    if roles == "robot" and unreachable:
-        raise PlanError(f"the robot cannot reach boxes {unreachable}; the person must help")
     return {b: "human" if math.isinf(robot_s[b]) else "robot" for b in boxes}
 
 
@@ -152,9 +151,9 @@ def _edges(brg: Brg) -> tuple[tuple[int, int], ...]:
 def plan_extract(req: PlanRequest, brg: Brg) -> ExecPlan:
     assert req.target is not None
     order = safe_sequence(brg.graph, req.target, top_first(req.scene))
+    # The robot takes the sequence, the person only what the arm cannot reach.
     robot_s = robot_times(req.scene, req.config.timing)
-    roles = "robot" if req.roles == "shared" else req.roles
-    owner = _owner(order, robot_s, "shared" if roles == "robot" else roles)
+    owner = _owner(order, robot_s, person_only=req.roles == "human")
     return ExecPlan(
         kind="extract",
         target=req.target,
@@ -172,8 +171,6 @@ def plan_clear(req: PlanRequest, brg: Brg) -> ExecPlan:
         "robot": clearing.robot_only,
         "human": clearing.human_only,
     }[req.roles]
-    if req.roles == "robot":
-        _owner(clearing.sequence, robot_times(req.scene, req.config.timing), "robot")
     tasks = sorted(chosen.tasks, key=lambda t: (t.start_s, t.box))
     order = [t.box for t in tasks]
     owner = {t.box: t.agent for t in tasks}
@@ -224,7 +221,7 @@ def plan_assist(req: PlanRequest, brg: Brg) -> ExecPlan:
             return _assist_steps(req, brg, support, moved)
     plan = plan_extract(req, brg)
     why = "no single hold keeps the shelf still, so I take the boxes above it off first"
-    return ExecPlan(**{**plan.__dict__, "kind": "assist", "why": why})
+    return replace(plan, kind="assist", why=why)
 
 
 def _assist_steps(req: PlanRequest, brg: Brg, support: int, moved_m: float) -> ExecPlan:
@@ -255,8 +252,6 @@ def _assist_steps(req: PlanRequest, brg: Brg, support: int, moved_m: float) -> E
 
 def make_plan(req: PlanRequest) -> ExecPlan:
     """Measure the BRG of the scene and plan the request (runs in a worker process)."""
-    import time
-
     t0 = time.perf_counter()
     if not req.scene.boxes:
         return ExecPlan(kind=req.kind, target=req.target, steps=(), sequence=())
@@ -270,4 +265,6 @@ def make_plan(req: PlanRequest) -> ExecPlan:
             plan = plan_assist(req, brg)
     except CycleError as e:
         raise PlanError(f"no collapse-free order: {e}") from e
-    return ExecPlan(**{**plan.__dict__, "seconds": time.perf_counter() - t0})
+    except ScheduleError as e:  # an agent cannot reach a box (robot-only comparison too)
+        raise PlanError(str(e)) from e
+    return replace(plan, seconds=time.perf_counter() - t0)

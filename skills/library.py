@@ -118,20 +118,24 @@ def _approach(box: BoxTarget, cfg: SkillConfig) -> list[MoveLinear | VacuumOn | 
     ]
 
 
+def _take_out(box: BoxTarget, cfg: SkillConfig) -> list[MoveLinear | ExpectHolding | Release]:
+    """The box on the cup: pull straight out, check it came along, carry, release."""
+    drop = cfg.drop_zone_m
+    return [
+        MoveLinear("pull out", _from_tcp(-(box.depth_m + cfg.pull_margin_m))),
+        ExpectHolding("box left its place", box.box_id),
+        MoveLinear("carry", lambda fx: drop),
+        Release(),
+    ]
+
+
 def extract_skill(fx: Effectors, box: BoxTarget, cfg: SkillConfig | None = None) -> PhasedSkill:
     """Suction on the front face, pull straight out, carry to the drop zone, release."""
     c = cfg or SkillConfig()
-    drop = c.drop_zone_m
     return PhasedSkill(
         f"extract box {box.box_id}",
         fx,
-        [
-            *_approach(box, c),
-            MoveLinear("pull out", _from_tcp(-(box.depth_m + c.pull_margin_m))),
-            ExpectHolding("box left its place", box.box_id),
-            MoveLinear("carry", lambda fx: drop),
-            Release(),
-        ],
+        [*_approach(box, c), *_take_out(box, c)],
     )
 
 
@@ -173,15 +177,8 @@ def stow_skill(fx: Effectors, cfg: SkillConfig | None = None) -> PhasedSkill:
 def take_away_skill(fx: Effectors, box: BoxTarget, cfg: SkillConfig | None = None) -> PhasedSkill:
     """The box already on the cup (after a hold): pull it straight out, carry, release."""
     c = cfg or SkillConfig()
-    drop = c.drop_zone_m
     return PhasedSkill(
         f"take away box {box.box_id}",
         fx,
-        [
-            ExpectHolding("holding", box.box_id),
-            MoveLinear("pull out", _from_tcp(-(box.depth_m + c.pull_margin_m))),
-            ExpectHolding("box left its place", box.box_id),
-            MoveLinear("carry", lambda fx: drop),
-            Release(),
-        ],
+        [ExpectHolding("holding", box.box_id), *_take_out(box, c)],
     )

@@ -28,6 +28,7 @@ from hal.faults import FaultConfig
 from hal.interfaces import Operator
 from hal.sim.runtime import SimRuntime
 from hal.types import OperatorState, OperatorTask, Utterance
+from sim.check import supports_of
 
 SKIN_RGBA = (0.87, 0.67, 0.53, 1.0)
 SLEEVE_RGBA = (0.20, 0.35, 0.55, 1.0)
@@ -315,21 +316,9 @@ class SimOperator(Operator):
 
     def _free_boxes(self) -> list[int]:
         """Boxes with no other box resting on them (from the world's poses)."""
-        world = self.runtime.world
-        aabbs = {b: world.client.getAABB(world.body_of(b)) for b in world.box_ids()}
-        free = []
-        for b, (lo, hi) in aabbs.items():
-            covered = any(
-                o != b
-                and olo[2] >= hi[2] - 0.02
-                and olo[2] <= hi[2] + 0.02
-                and olo[0] < hi[0] - 0.01
-                and ohi[0] > lo[0] + 0.01
-                for o, (olo, ohi) in aabbs.items()
-            )
-            if not covered:
-                free.append(b)
-        return free
+        scene = self.runtime.world.to_scene()
+        below = {s for b in scene.boxes for s in supports_of(b, scene)}
+        return [b for b in scene.ids() if b not in below]
 
     def _on_step(self, t: float) -> None:
         while self._agenda and self._agenda[0][0] <= t:

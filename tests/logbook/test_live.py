@@ -6,12 +6,12 @@ import json
 
 import numpy as np
 import pytest
+from websockets.sync import client as websockets
+from websockets.typing import Subprotocol
 
 from hal.types import Frame
 from logbook.live import LiveView
 from sim.camera import Intrinsics
-
-websockets = pytest.importorskip("websockets.sync.client")
 
 
 def test_live_view_advertises_json_and_image_channels_to_a_client() -> None:
@@ -38,7 +38,7 @@ def test_live_view_advertises_json_and_image_channels_to_a_client() -> None:
         live.write_frame(frame)
         topics: set[str] = set()
         with websockets.connect(
-            f"ws://127.0.0.1:{live.port}", subprotocols=["foxglove.sdk.v1"]
+            f"ws://127.0.0.1:{live.port}", subprotocols=[Subprotocol("foxglove.sdk.v1")]
         ) as ws:
             for _ in range(10):
                 msg = ws.recv(timeout=5)
