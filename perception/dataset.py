@@ -244,9 +244,14 @@ def render_sample(  # noqa: PLR0915 - one randomisation recipe, read top to bott
         _clutter(world, rng, int(rng.integers(0, config.clutter_max + 1)))
         if rng.random() < config.p_arm:
             op_cfg = SimOperatorConfig(
-                shoulder_height_m=float(rng.uniform(1.2, 1.6)),
-                stand_y_m=float(rng.uniform(-0.8, -0.45)),
-                arm_length_m=float(rng.uniform(0.5, 0.75)),
+                point_gap_m=(0.03, 0.30),
+                shoulder_offset_m=(
+                    float(rng.uniform(0.15, 0.45)),
+                    float(rng.uniform(-0.55, -0.25)),
+                    float(rng.uniform(0.0, 0.40)),
+                ),
+                point_jitter_m=0.10,
+                seed=int(rng.integers(2**31)),
             )
             op = SimOperator(op_cfg, runtime)
             op.configure()

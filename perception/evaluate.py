@@ -213,7 +213,8 @@ def evaluate(  # noqa: PLR0915 - one measurement loop, read top to bottom
                         tb.position[1] - math.cos(th) * tb.size[1] / 2,
                         tb.position[2],
                     )
-                    acc.face_mm.append(math.dist(fronts[pid], tf) * 1e3)
+                    if pid in fronts:  # boxes inferred (not seen) have no measured face
+                        acc.face_mm.append(math.dist(fronts[pid], tf) * 1e3)
                     acc.size_wh_mm += [
                         abs(pb.size[0] - tb.size[0]) * 1e3,
                         abs(pb.size[2] - tb.size[2]) * 1e3,
@@ -247,8 +248,6 @@ def evaluate(  # noqa: PLR0915 - one measurement loop, read top to bottom
                         r = perceiver.point(frame2, pointed, method)
                         if method == "ray":
                             acc.pointing_ms.append((time.perf_counter() - t0) * 1e3)
-                        if not visible:
-                            continue
                         if not r.pointing:
                             outcome = "not_pointing"
                         elif r.box_id is not None and matched.get(r.box_id) == int(target):

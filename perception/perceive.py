@@ -24,7 +24,7 @@ from scipy.optimize import linear_sum_assignment
 from hal.types import Frame
 from perception.errors import ConfigError
 from perception.features import FaceMeasurement, FeatureConfig, _depth, lab_image, measure_box
-from perception.geometry import check_frame, mask_bbox, shelf_points
+from perception.geometry import FloatArray, check_frame, mask_bbox, project, shelf_points
 from perception.pointing import PointingConfig, PointingMethod, PointingResult, point_target
 from perception.segment import (
     Detection,
@@ -56,6 +56,10 @@ class PerceptionConfig:
     #: blob in front of the shelf: nothing else stands between camera and shelf), or
     #: "auto" (the segmenter's, else depth).
     arm_source: str = "auto"
+    #: A box of the previous scene that is not made out now is kept when at least this
+    #: fraction of its front face is hidden by something in front of it (an arm), or
+    #: when what shows of its face is still there.
+    hidden_fraction: float = 0.6
 
     def __post_init__(self) -> None:
         if self.arm_source not in ("auto", "segmenter", "depth"):
@@ -203,10 +207,13 @@ class Perceiver:
             perceived.append(
                 PerceivedBox(b, m.distance_m, m.depth_source, m.face_centre_m, score, m)
             )
-        scene = Scene(shelf=shelf, boxes=tuple(final_boxes))
-        repairs: list[Repair] = []
+        kept_boxes, repairs = _hidden_boxes(points, frame, previous, set(ids) | held, cfg)
+        scene = Scene(
+            shelf=shelf, boxes=tuple(sorted(final_boxes + kept_boxes, key=lambda b: b.id))
+        )
         if cfg.repair and scene.boxes:
-            scene, repairs = repair_scene(scene)
+            scene, snapped = repair_scene(scene)
+            repairs += snapped
             scene, inferred = infer_hidden_supports(scene, held=held)
             repairs += inferred
             by_id = {b.id: b for b in scene.boxes}
@@ -365,6 +372,61 @@ def _reading_order(boxes: list[Box]) -> list[int]:
         else:
             rows.append([i])
     return [i for row in rows for i in sorted(row, key=lambda j: boxes[j].position[0])]
+
+
+def _hidden_boxes(
+    points: FloatArray,
+    frame: Frame,
+    previous: Scene | None,
+    skip: set[int],
+    cfg: PerceptionConfig,
+) -> tuple[list[Box], list[Repair]]:
+    """Boxes of ``previous`` not seen now, although the depth image says they are there.
+
+    A box is kept when most of its front face is hidden by something in front of it
+    (at least ``hidden_fraction``, nearer by 3 cm or more), or when what shows of its
+    face is still at the face's depth (70 % of it): an arm held out hides boxes and
+    confuses the segmenter, it does not remove them. A box whose face is gone where
+    it can be seen is not kept. ``skip``: boxes seen now, or held (they move).
+    """
+    if previous is None:
+        return [], []
+    kept: list[Box] = []
+    notes: list[Repair] = []
+    h, w = points.shape[:2]
+    for b in previous.boxes:
+        if b.id in skip:
+            continue
+        face_y = b.position[1] - b.size[1] / 2
+        hx, hz = 0.4 * b.size[0], 0.4 * b.size[2]
+        x, z = b.position[0], b.position[2]
+        corners = np.array([[x + sx * hx, face_y, z + sz * hz] for sx in (-1, 1) for sz in (-1, 1)])
+        uv = project(frame, corners)
+        u0, v0 = np.floor(uv.min(axis=0)).astype(int)
+        u1, v1 = np.ceil(uv.max(axis=0)).astype(int)
+        u0, u1, v0, v1 = max(u0, 0), min(u1, w), max(v0, 0), min(v1, h)
+        if u1 - u0 < 2 or v1 - v0 < 2:
+            continue
+        y = points[v0:v1:2, u0:u1:2, 1]
+        y = y[np.isfinite(y)]
+        if y.size < 20:
+            continue
+        front = y < face_y - 0.03
+        shows = int((~front).sum())
+        on_face = int((np.abs(y - face_y) < 0.02).sum())
+        hidden = float(front.mean())
+        if hidden >= cfg.hidden_fraction or (shows >= 20 and on_face >= 0.7 * shows):
+            kept.append(b)
+            notes.append(
+                Repair(
+                    b.id,
+                    "kept",
+                    (0.0, 0.0, 0.0),
+                    f"not made out in this frame ({hidden:.0%} of its face hidden), "
+                    "but its face is still there: kept from the last look",
+                )
+            )
+    return kept, notes
 
 
 def _stable_ids(boxes: list[Box], previous: Scene | None, radius_m: float) -> list[int]:

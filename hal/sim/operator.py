@@ -5,8 +5,11 @@ the box from the world when it is done, a hold pins the box with a limited force
 (a hand, not a weld) until released. A task names the system's box id and where
 the system saw the box (``at_m``); the person finds the box nearest that point,
 as a person looking at the highlighted box would. Pointing puts an arm in the
-camera's view: a straight arm from the shoulder toward the box's front face,
-stopping short of it. What the person says is queued for the system to hear.
+camera's view: the person steps up to the shelf and holds a straight arm toward a
+point on the box's front face, the hand a few centimetres short of it, the shoulder
+on the side toward the middle of the shelf (so the arm stays in the camera's view);
+where exactly they aim, how close the hand comes and how the arm is held vary from
+gesture to gesture (seeded). What the person says is queued for the system to hear.
 
 A :class:`PersonScript` makes the person act on their own (a scenario): say a
 request, point, answer what the robot asks after a reaction time, accept or
@@ -83,9 +86,18 @@ class SimOperatorConfig:
     extract_s: float = 4.0
     hold_s: float = 2.0
     hold_force_n: float = 150.0
-    shoulder_height_m: float = 1.40
-    stand_y_m: float = -0.60
-    arm_length_m: float = 0.65
+    #: The hand stops this far (m) in front of the face: drawn per gesture from the range.
+    point_gap_m: tuple[float, float] = (0.05, 0.20)
+    #: The shoulder relative to the hand (m): toward the middle of the shelf, toward
+    #: the camera (negative y), up; each axis jittered by ``point_jitter_m``.
+    shoulder_offset_m: tuple[float, float, float] = (0.30, -0.40, 0.20)
+    point_jitter_m: float = 0.08
+    #: The shoulder stays between these heights (m): the person crouches or reaches up.
+    shoulder_height_range_m: tuple[float, float] = (0.45, 1.45)
+    #: Where on the face the person aims: up to this fraction of the face's width and
+    #: height from its centre.
+    aim_spread: float = 0.25
+    seed: int = 0
     #: How far (m) from the system's ``at_m`` the person looks for the box meant.
     find_radius_m: float = 0.15
     #: A person at a kiosk: a task ends when they say so (``confirm`` / ``refuse``),
@@ -95,11 +107,20 @@ class SimOperatorConfig:
     faults: FaultConfig = field(default_factory=FaultConfig)
 
     def __post_init__(self) -> None:
-        for name in ("extract_s", "hold_s", "hold_force_n", "arm_length_m"):
+        for name in ("extract_s", "hold_s", "hold_force_n"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} must be > 0, got {getattr(self, name)!r}")
-        if self.stand_y_m >= 0:
-            raise ConfigError("stand_y_m must be < 0 (in front of the shelf)")
+        lo, hi = self.point_gap_m
+        if not 0 < lo <= hi:
+            raise ConfigError(
+                f"point_gap_m must be (low, high) with 0 < low <= high, got {self.point_gap_m!r}"
+            )
+        if self.shoulder_offset_m[1] >= 0:
+            raise ConfigError(
+                "shoulder_offset_m[1] must be < 0 (the person stands in front of the shelf)"
+            )
+        if not 0 <= self.aim_spread < 0.5:
+            raise ConfigError(f"aim_spread must be in [0, 0.5), got {self.aim_spread!r}")
 
 
 class SimOperator(Operator):
@@ -115,6 +136,8 @@ class SimOperator(Operator):
         self._hold_constraint: int | None = None
         self._pointing: int | None = None
         self._arm_bodies: list[int] = []
+        self._rng = np.random.default_rng(config.seed)
+        self._gesture: tuple[np.ndarray, np.ndarray] | None = None
         self._heard: list[Utterance] = []
         self._told: list[Utterance] = []
         #: (time, action) the scripted person will do, earliest first.
@@ -194,6 +217,14 @@ class SimOperator(Operator):
                 self._lower_arm()
                 if box_id is not None:
                     self._raise_arm(box_id)
+
+    @property
+    def gesture_m(self) -> tuple[tuple[float, float, float], tuple[float, float, float]] | None:
+        """(hand tip, shoulder) of the arm held out now, shelf frame; None when not pointing."""
+        if self._gesture is None:
+            return None
+        tip, shoulder = (tuple(float(v) for v in p) for p in self._gesture)
+        return (tip[0], tip[1], tip[2]), (shoulder[0], shoulder[1], shoulder[2])
 
     def say(self, text: str) -> None:
         with self._lock:
@@ -397,16 +428,11 @@ class SimOperator(Operator):
         self._hold_constraint, self._holding = None, None
 
     def _raise_arm(self, box_id: int) -> None:
-        world = self.runtime.world
-        box = world.box_spec(box_id)
-        pos = np.asarray(world.pose(box_id).position_m)
-        face = pos - np.array([0.0, box.size[1] / 2, 0.0])
-        side = -0.35 if pos[0] < world.shelf.width / 2 else 0.35
-        shoulder = np.array([pos[0] + side, self.config.stand_y_m, self.config.shoulder_height_m])
-        direction = face - shoulder
-        dist = float(np.linalg.norm(direction))
-        direction /= dist
-        length = min(self.config.arm_length_m, dist - 0.12)
+        tip, shoulder = self._arm_pose(box_id)
+        self._gesture = (tip, shoulder)
+        direction = tip - shoulder
+        length = float(np.linalg.norm(direction))
+        direction /= length
         sleeve = 0.6 * length
         self._arm_bodies = [
             self._capsule(shoulder, direction, sleeve, 0.045, SLEEVE_RGBA),
@@ -416,6 +442,26 @@ class SimOperator(Operator):
         ]
         self.runtime.overlay_bodies.update(self._arm_bodies)
         self._pointing = box_id
+
+    def _arm_pose(self, box_id: int) -> tuple[np.ndarray, np.ndarray]:
+        """(hand tip, shoulder) of a gesture at ``box_id``, in the shelf frame."""
+        cfg, rng, world = self.config, self._rng, self.runtime.world
+        w, _, h = world.box_spec(box_id).size
+        spread = cfg.aim_spread
+        aim = self._face_centre(box_id) + np.array(
+            [rng.uniform(-spread, spread) * w, 0.0, rng.uniform(-spread, spread) * h]
+        )
+        side = 1.0 if aim[0] < world.shelf.width / 2 else -1.0
+        offset = np.asarray(cfg.shoulder_offset_m) * np.array([side, 1.0, 1.0])
+        offset = offset + rng.uniform(-cfg.point_jitter_m, cfg.point_jitter_m, 3)
+        offset[1] = min(offset[1], -0.15)
+        toward = -offset / float(np.linalg.norm(offset))
+        # The hand stops short of the face along the arm's own direction.
+        gap = float(rng.uniform(*cfg.point_gap_m))
+        tip = aim - toward * gap / max(toward[1], 0.2)
+        shoulder = tip + offset
+        shoulder[2] = float(np.clip(shoulder[2], *cfg.shoulder_height_range_m))
+        return tip, shoulder
 
     def _capsule(
         self,
@@ -448,4 +494,4 @@ class SimOperator(Operator):
         for body in self._arm_bodies:
             self.runtime.world.client.removeBody(body)
             self.runtime.overlay_bodies.discard(body)
-        self._arm_bodies, self._pointing = [], None
+        self._arm_bodies, self._pointing, self._gesture = [], None, None

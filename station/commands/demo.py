@@ -11,6 +11,15 @@ from typing import Any
 
 from station.commands import SubParsers, group
 
+SEGMENTERS = ("auto", "yolo", "geometric")
+
+
+def _perceiver(kind: str) -> Any:
+    from perception.perceive import Perceiver, PerceptionConfig
+    from perception.segment import SegmenterConfig
+
+    return Perceiver(PerceptionConfig(segmenter=SegmenterConfig(kind=kind)))  # type: ignore[arg-type]
+
 
 def register(sub: SubParsers) -> None:
     d = sub.add_parser("demo", help="run a collaborative scenario on the simulated cell")
@@ -43,6 +52,12 @@ def register(sub: SubParsers) -> None:
         help="also serve the channels live to Foxglove on ws://127.0.0.1:PORT (default 8765); "
         "the run then keeps to the wall clock",
     )
+    d.add_argument(
+        "--segmenter",
+        choices=SEGMENTERS,
+        default="auto",
+        help="perception's segmenter (default auto: YOLO, else the geometric one)",
+    )
     d.add_argument("--json", action="store_true", help="print one JSON object")
     d.set_defaults(func=run_demo_cmd)
 
@@ -52,6 +67,7 @@ def register(sub: SubParsers) -> None:
     ed.add_argument("--seeds", default="0-49", help="seed range A-B or list (default 0-49)")
     ed.add_argument("--boxes", type=int, default=10)
     ed.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    ed.add_argument("--segmenter", choices=SEGMENTERS, default="auto")
     ed.add_argument("--json", action="store_true", help="print one JSON object")
     ed.add_argument("--worker", default="", help=argparse.SUPPRESS)
     ed.set_defaults(func=run_eval_demo)
@@ -68,11 +84,10 @@ def _seeds(text: str) -> list[int]:
 
 
 def run_demo_cmd(args: argparse.Namespace) -> dict[str, Any]:
-    from perception.perceive import Perceiver
     from station.scenarios import SCENARIOS
 
     names = list(SCENARIOS) if args.scenario == "all" else [args.scenario]
-    perceiver = Perceiver()
+    perceiver = _perceiver(args.segmenter)
     live = None
     if args.foxglove_live is not None:
         from logbook.live import LiveView
@@ -155,7 +170,9 @@ def _print_result(r: dict[str, Any]) -> None:
 _PERCEIVER: Any = None
 
 
-def _run_workers(jobs: list[str], n: int, boxes: int, *, progress: bool) -> list[dict[str, Any]]:
+def _run_workers(
+    jobs: list[str], n: int, boxes: int, segmenter: str, *, progress: bool
+) -> list[dict[str, Any]]:
     """Run the jobs in ``n`` worker processes (each loads the model once)."""
     from tqdm import tqdm
 
@@ -170,6 +187,8 @@ def _run_workers(jobs: list[str], n: int, boxes: int, *, progress: bool) -> list
                 "demo",
                 "--boxes",
                 str(boxes),
+                "--segmenter",
+                segmenter,
                 "--worker",
                 ",".join(chunk),
                 "--json",
@@ -191,13 +210,12 @@ def _run_workers(jobs: list[str], n: int, boxes: int, *, progress: bool) -> list
     return rows
 
 
-def _one(job: tuple[str, int, int]) -> dict[str, Any]:
-    from perception.perceive import Perceiver
+def _one(job: tuple[str, int, int], segmenter: str) -> dict[str, Any]:
     from station.scenarios import run_demo
 
     global _PERCEIVER  # noqa: PLW0603 - one model per worker process
     if _PERCEIVER is None:
-        _PERCEIVER = Perceiver()
+        _PERCEIVER = _perceiver(segmenter)
     name, seed, boxes = job
     try:
         r = run_demo(name, seed, perceiver=_PERCEIVER, boxes=boxes).to_json()
@@ -222,9 +240,9 @@ def run_eval_demo(args: argparse.Namespace) -> dict[str, Any]:
     if args.worker:  # a worker process: run these jobs here, one JSON line each
         for job in args.worker.split(","):
             name, seed = job.split(":")
-            print(json.dumps(_one((name, int(seed), args.boxes))), flush=True)
+            print(json.dumps(_one((name, int(seed), args.boxes), args.segmenter)), flush=True)
         return {}
-    rows = _run_workers(jobs, max(1, args.jobs), args.boxes, progress=not args.json)
+    rows = _run_workers(jobs, max(1, args.jobs), args.boxes, args.segmenter, progress=not args.json)
     summary: dict[str, Any] = {}
     for n in names:
         rs = [r for r in rows if r["scenario"] == n]

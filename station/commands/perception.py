@@ -98,12 +98,16 @@ def run_perceive(args: argparse.Namespace) -> dict[str, Any]:
     perceiver = Perceiver(cfg)
     scene = generate_scene(args.seed, args.boxes)
     with create_rig(RigConfig(), scene=scene) as rig:
+        previous = None
         if args.point_at is not None:
             if args.point_at not in scene.ids():
                 raise ValueError(f"there is no box {args.point_at} (boxes: {scene.ids()})")
+            # As the cell does: a look at the shelf first, then at the person pointing,
+            # so that boxes the arm hides are kept from the first look.
+            previous = perceiver.perceive(rig.camera.read()).scene
             rig.operator.point_at(args.point_at)
         frame = rig.camera.read()
-        result = perceiver.perceive(frame)
+        result = perceiver.perceive(frame, previous)
         t0 = time.perf_counter()
         pointing = perceiver.point(frame, result)
         point_ms = (time.perf_counter() - t0) * 1e3

@@ -137,6 +137,29 @@ def test_pointing_puts_an_arm_in_the_camera_image(runtime: SimRuntime) -> None:
         assert not (cam.truth() == ARM_SEGMENT).any()
 
 
+def test_pointing_at_a_box_at_either_side_keeps_the_arm_in_view_near_its_face(
+    runtime: SimRuntime,
+) -> None:
+    world = runtime.world
+    side_boxes = sorted(world.box_ids(), key=lambda b: world.pose(b).position_m[0])
+    with (
+        SimOperator(SimOperatorConfig(seed=3), runtime) as person,
+        SimCamera(SimCameraConfig(), runtime) as cam,
+    ):
+        for box in (side_boxes[0], side_boxes[-1]):
+            person.point_at(box)
+            cam.read()
+            assert int((cam.truth() == ARM_SEGMENT).sum()) > 1500
+            assert person.gesture_m is not None
+            tip, shoulder = person.gesture_m
+            face_y = world.pose(box).position_m[1] - world.box_spec(box).size[1] / 2
+            assert 0.04 < face_y - tip[1] < 0.21  # the hand stops short of the face
+            middle = world.shelf.width / 2
+            assert (shoulder[0] - tip[0]) * (middle - tip[0]) > 0  # from the middle's side
+        person.point_at(None)
+        assert person.gesture_m is None
+
+
 def test_depth_noise_grows_with_distance_and_is_seeded(runtime: SimRuntime) -> None:
     with SimCamera(SimCameraConfig(seed=7), runtime) as a:
         fa = a.read()

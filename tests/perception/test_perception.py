@@ -125,6 +125,37 @@ def test_pointing_at_the_middle_box_is_found(rig: Rig, method: str) -> None:
         assert pointed.box_id == target.id
 
 
+def test_boxes_the_segmenter_misses_behind_an_arm_are_kept_from_the_last_look(rig: Rig) -> None:
+    p = _geometric()
+    before = p.perceive(rig.camera.read()).scene
+    rig.operator.point_at(1)
+    try:
+        frame = rig.camera.read()
+    finally:
+        rig.operator.point_at(None)
+    cam = rig.camera
+    assert isinstance(cam, SimCamera)
+    # A segmenter that sees only the arm: every box is "not made out", but the
+    # depth image shows their faces where they were.
+    arm_only = [d for d in _truth_dets(cam.truth()) if d.cls == "arm"]
+    assert arm_only
+    result = p.from_detections(frame, arm_only, previous=before)
+    assert sorted(result.scene.ids()) == sorted(before.ids())
+    assert all(r.kind == "kept" for r in result.repairs if r.detail.startswith("not made out"))
+    held = frozenset({before.ids()[0]})
+    moved = p.from_detections(frame, arm_only, previous=before, held=held)
+    assert before.ids()[0] not in moved.scene.ids()  # a held box moves with the cup
+
+
+def test_a_box_that_is_gone_is_not_kept(rig: Rig) -> None:
+    p = _geometric()
+    before = p.perceive(rig.camera.read()).scene
+    ghost = Box(id=99, size=(0.2, 0.2, 0.2), position=(0.52, 0.10, 0.62), color="red")
+    with_ghost = before.replace_boxes([*before.boxes, ghost])
+    result = p.perceive(rig.camera.read(), previous=with_ghost)
+    assert 99 not in result.scene.ids()
+
+
 def test_no_arm_in_view_is_not_pointing(still: tuple[Frame, np.ndarray]) -> None:
     frame, _ = still
     p = _geometric()
