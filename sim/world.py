@@ -30,6 +30,9 @@ PANEL_THICKNESS_M = 0.02
 
 SHELF_RGB = (0.30, 0.33, 0.38)
 LABEL_RGB = (0.97, 0.97, 0.97)
+#: Width (m) and shade (times the box colour) of the darker rim along a box front's edges.
+RIM_M = 0.004
+RIM_SHADE = 0.55
 WALL_RGB = (0.80, 0.78, 0.72)
 FLOOR_RGB = (0.55, 0.55, 0.53)
 #: The lowest board stands 10 cm above the floor.
@@ -193,9 +196,10 @@ class ShelfWorld:
             )
             mass = self.physics.box_density_kgpm3 * box.size[0] * box.size[1] * box.size[2]
             quat = pybullet.getQuaternionFromEuler((0, 0, math.radians(box.yaw_deg)))
-            link_args: dict[str, list[object]] = {}
+            links = [self._rim_link(box)]
             if box.label:
-                link_args = self._label_link(box)
+                links.append(self._label_link(box))
+            link_args = {k: [v for link in links for v in link[k]] for k in links[0]}
             body = int(
                 c.createMultiBody(
                     mass, col, vis, basePosition=box.position, baseOrientation=quat, **link_args
@@ -213,6 +217,42 @@ class ShelfWorld:
             self._bodies[box.id] = body
             self._boxes[box.id] = box
             return body
+
+    def _rim_link(self, box: Box) -> dict[str, list[object]]:
+        # The front face's edges, drawn darker: a real box's rounded, worn edges and
+        # the seam between two boxes are visible to a camera; a flat-coloured cuboid's
+        # are not, and two flush boxes of one colour would look like one.
+        w, d, h = box.size
+        r = min(RIM_M, w / 6, h / 6)
+        y = -d / 2 - 0.0003
+        outer = [(-w / 2, h / 2), (w / 2, h / 2), (w / 2, -h / 2), (-w / 2, -h / 2)]
+        inner = [
+            (-w / 2 + r, h / 2 - r),
+            (w / 2 - r, h / 2 - r),
+            (w / 2 - r, -h / 2 + r),
+            (-w / 2 + r, -h / 2 + r),
+        ]
+        verts = [(x, y, z) for x, z in outer + inner]
+        quads = [(0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7)]
+        tris: list[int] = []
+        for a, b, c, e in quads:
+            tris += [a, b, c, a, c, e, a, c, b, a, e, c]  # both sides
+        rgb = tuple(v * RIM_SHADE for v in PALETTE_RGB[box.color])
+        vis = self.client.createVisualShape(
+            pybullet.GEOM_MESH, vertices=verts, indices=tris, rgbaColor=(*rgb, 1)
+        )
+        return {
+            "linkMasses": [1e-4],
+            "linkCollisionShapeIndices": [-1],
+            "linkVisualShapeIndices": [vis],
+            "linkPositions": [(0.0, 0.0, 0.0)],
+            "linkOrientations": [(0, 0, 0, 1)],
+            "linkInertialFramePositions": [(0, 0, 0)],
+            "linkInertialFrameOrientations": [(0, 0, 0, 1)],
+            "linkParentIndices": [0],
+            "linkJointTypes": [pybullet.JOINT_FIXED],
+            "linkJointAxis": [(0, 0, 1)],
+        }
 
     def _label_link(self, box: Box) -> dict[str, list[object]]:
         # A thin visual-only plate on the front face (-y side), no collision shape.
