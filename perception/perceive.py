@@ -207,7 +207,9 @@ class Perceiver:
             perceived.append(
                 PerceivedBox(b, m.distance_m, m.depth_source, m.face_centre_m, score, m)
             )
-        kept_boxes, repairs = _hidden_boxes(points, frame, previous, set(ids) | held, cfg)
+        kept_boxes, repairs = _hidden_boxes(
+            points, frame, previous, seen=final_boxes, held=held, cfg=cfg
+        )
         scene = Scene(
             shelf=shelf, boxes=tuple(sorted(final_boxes + kept_boxes, key=lambda b: b.id))
         )
@@ -378,7 +380,9 @@ def _hidden_boxes(
     points: FloatArray,
     frame: Frame,
     previous: Scene | None,
-    skip: set[int],
+    *,
+    seen: list[Box],
+    held: frozenset[int],
     cfg: PerceptionConfig,
 ) -> tuple[list[Box], list[Repair]]:
     """Boxes of ``previous`` not seen now, although the depth image says they are there.
@@ -387,15 +391,17 @@ def _hidden_boxes(
     (at least ``hidden_fraction``, nearer by 3 cm or more), or when what shows of its
     face is still at the face's depth (70 % of it): an arm held out hides boxes and
     confuses the segmenter, it does not remove them. A box whose face is gone where
-    it can be seen is not kept. ``skip``: boxes seen now, or held (they move).
+    it can be seen is not kept, nor one whose place a box seen now takes (more than
+    a fifth of its front), nor a held one (it moves with the hand or the cup).
     """
     if previous is None:
         return [], []
     kept: list[Box] = []
     notes: list[Repair] = []
     h, w = points.shape[:2]
+    skip = {b.id for b in seen} | held
     for b in previous.boxes:
-        if b.id in skip:
+        if b.id in skip or any(_front_overlap(b, o) > 0.2 for o in seen):
             continue
         face_y = b.position[1] - b.size[1] / 2
         hx, hz = 0.4 * b.size[0], 0.4 * b.size[2]
@@ -427,6 +433,15 @@ def _hidden_boxes(
                 )
             )
     return kept, notes
+
+
+def _front_overlap(a: Box, b: Box) -> float:
+    """The fraction of ``a``'s front (its x-z rectangle) that ``b``'s covers."""
+    dx = min(a.position[0] + a.size[0] / 2, b.position[0] + b.size[0] / 2) - max(
+        a.position[0] - a.size[0] / 2, b.position[0] - b.size[0] / 2
+    )
+    dz = min(a.top_z, b.top_z) - max(a.bottom_z, b.bottom_z)
+    return max(dx, 0.0) * max(dz, 0.0) / (a.size[0] * a.size[2])
 
 
 def _stable_ids(boxes: list[Box], previous: Scene | None, radius_m: float) -> list[int]:

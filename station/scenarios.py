@@ -268,7 +268,7 @@ def run_scenario(
         ticks=stats.ticks,
         tick_p50_ms=stats.p(50),
         tick_p99_ms=stats.p(99),
-        reason=outcome.get("reason") or (f"{collapses} collapses" if collapses else None),
+        reason=outcome.get("reason") or _shortfall(sc, done, remaining, collapses),
         said=said,
         heard=heard,
         work=work,
@@ -277,6 +277,15 @@ def run_scenario(
     summary = {k: v for k, v in result.to_json().items() if k not in ("said", "heard", "work")}
     shift_log.close({"t_s": t_end, "scenario": sc.name, "seed": sc.seed, "summary": summary})
     return result
+
+
+def _shortfall(sc: Scenario, done: bool, remaining: dict[int, Any], collapses: int) -> str | None:
+    """Why a run the tree ended as succeeded is not a success (None when it is one)."""
+    if not done:
+        if sc.target is None:
+            return f"the tree finished, but {len(remaining)} boxes are still on the shelf"
+        return f"the tree finished, but box {sc.target} (the one meant) is still on the shelf"
+    return f"{collapses} collapses" if collapses else None
 
 
 def run_demo(
