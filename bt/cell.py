@@ -104,6 +104,9 @@ class Cell:
         self.busy_boxes: set[int] = set()
         #: Box ids held by the cup or the person's hand (they need no support below).
         self.held_boxes: set[int] = set()
+        #: The box the person holds for the robot (id, where on its face), kept across
+        #: replans so that the person is asked to put it away.
+        self.person_holding: tuple[int, tuple[float, float, float]] | None = None
         self.moved_boxes: list[int] = []
         self.outcome: dict[str, Any] | None = None
         self.task_ids = itertools.count(1)

@@ -248,9 +248,49 @@ def _held(cell: Cell, board: Board, agent: str, step: Step) -> None:
     if step.action == "hold":
         board.holding[agent] = step.box
         cell.held_boxes.add(step.box)
+        if agent == "human":
+            cell.person_holding = (step.box, face_of(board.scene, step.box))
     elif board.holding.get(agent) == step.box:
         del board.holding[agent]
         cell.held_boxes.discard(step.box)
+        if agent == "human":
+            cell.person_holding = None
+
+
+class PersonPutsAway(CellBehaviour):
+    """After a failed plan: the person takes away the box they still hold.
+
+    SUCCESS at once when the person holds nothing, else when they have taken it
+    away; FAILURE when they could not (the task then fails: nobody may plan around
+    a box a hand still holds) with ``failure``.
+    """
+
+    keys = ("failure",)
+
+    def initialise(self) -> None:
+        self.n_done: int | None = None
+        held = self.cell.person_holding
+        if held is None or self.cell.rig.operator.state().holding is None:
+            self.cell.person_holding = None
+            return
+        box, at = held
+        self.cell.say(f"Please take box {box}, which you are holding, off the shelf now.")
+        self.n_done = len(self.cell.rig.operator.state().done)
+        self.cell.rig.operator.extract(box, at_m=at)
+
+    def update(self) -> Status:
+        if self.n_done is None:
+            return Status.SUCCESS
+        st = self.cell.rig.operator.state()
+        if len(st.done) > self.n_done:
+            assert self.cell.person_holding is not None
+            self.cell.held_boxes.discard(self.cell.person_holding[0])
+            self.cell.person_holding = None
+            return Status.SUCCESS
+        if st.task is None:
+            return self.fail("the person could not take away the box they hold")
+        self.feedback_message = "the person takes away the box they hold"
+        return Status.RUNNING
 
 
 class BuildExecution(CellBehaviour):

@@ -16,6 +16,7 @@
             │   ├── replan loop
             │   │   └── plan and execute (sequence, memory)
             │   │       ├── put away what is held (after a failed plan), home
+            │   │       ├── the person puts away what they hold (after a failed plan)
             │   │       ├── perceive (reuse a fresh scene)
             │   │       ├── plan (BRG in the planning process)
             │   │       ├── allocate roles (say who does what, wait for OK)
@@ -45,7 +46,7 @@ from bt.mission import (
     RetreatHome,
 )
 from bt.safety import CheckHazards, HazardLatched, ReadInputs, SafeStop, guard
-from bt.steps import BuildExecution
+from bt.steps import BuildExecution, PersonPutsAway
 
 
 def build_tree(cell: Cell) -> py_trees.trees.BehaviourTree:
@@ -57,6 +58,7 @@ def build_tree(cell: Cell) -> py_trees.trees.BehaviourTree:
         memory=True,
         children=[
             Recover("put away what is held", cell),
+            PersonPutsAway("the person puts away what they hold", cell),
             Perceive("perceive again", cell, reuse=True, clear_view=True),
             PlanTask("plan", cell),
             Allocate("allocate roles", cell),

@@ -11,9 +11,10 @@ from py_trees.common import Status
 
 from bt.base import reset_blackboard
 from bt.cell import Cell, CellConfig
-from bt.mission import ReplanLoop
+from bt.mission import ReplanLoop, face_of
 from bt.runner import Runner, TickInfo
 from bt.safety import HazardLatched, ReadInputs, SafeStop, guard
+from bt.steps import PersonPutsAway
 from hal.factory import RigConfig, create_rig
 from perception.perceive import Perceiver
 from sim.generator import generate_scene
@@ -81,6 +82,27 @@ def test_replan_loop_retries_only_when_the_shelf_changed(cell: Cell) -> None:
     tree2 = py_trees.trees.BehaviourTree(plain_failure)
     tree2.tick()
     assert plain_failure.status is Status.FAILURE
+
+
+def test_after_a_failed_plan_the_person_takes_away_the_box_they_still_hold(cell: Cell) -> None:
+    scene = cell.rig.runtime.world.to_scene() if cell.rig.runtime else None
+    assert scene is not None
+    top = max(scene.boxes, key=lambda b: b.top_z)
+    op = cell.rig.operator
+    op.hold(top.id, at_m=face_of(scene, top.id))
+    runner = Runner(cell, py_trees.trees.BehaviourTree(_queue(Status.SUCCESS)))
+    runner.run(lambda: op.state().holding is not None and op.state().task is None, max_s=10)
+    assert op.state().holding is not None
+    cell.person_holding = (top.id, face_of(scene, top.id))
+    put_away = PersonPutsAway("put away", cell)
+    runner = Runner(cell, py_trees.trees.BehaviourTree(put_away))
+    runner.run(lambda: put_away.status is not Status.RUNNING and runner.stats.ticks > 0, max_s=20)
+    assert put_away.status is Status.SUCCESS
+    assert op.state().holding is None
+    assert top.id not in cell.rig.runtime.world.box_ids()  # type: ignore[union-attr]
+    assert cell.person_holding is None
+    told = [u.text for u in op.state().told]
+    assert any("which you are holding" in t for t in told)
 
 
 @pytest.mark.parametrize("name", ["extract", "clear", "assist"])
