@@ -88,6 +88,16 @@ def _dh(a: float, alpha: float, d: float, theta: float) -> Vec:
     )
 
 
+def _jacobian(frames: list[Vec]) -> Vec:
+    """Geometric Jacobian (6 x 6: linear rows, then angular) from the joint frames."""
+    F = np.asarray(frames[:6])
+    z, p = F[:, :3, 2], F[:, :3, 3]
+    J = np.empty((6, 6))
+    J[:3] = np.cross(z, frames[-1][:3, 3] - p).T
+    J[3:] = z.T
+    return J
+
+
 @dataclass(frozen=True)
 class ArmModel:
     """Where the arm's base is (shelf frame) and its limits."""
@@ -111,27 +121,21 @@ class ArmModel:
         return self.frames(q)[-1]
 
     def jacobian(self, q: Vec) -> Vec:
-        fr = self.frames(q)
-        p_e = fr[-1][:3, 3]
-        J = np.zeros((6, 6))
-        for i in range(6):
-            z, p = fr[i][:3, 2], fr[i][:3, 3]
-            J[:3, i] = np.cross(z, p_e - p)
-            J[3:, i] = z
-        return J
+        return _jacobian(self.frames(q))
 
     def ik(self, T_target: Vec, q0: Vec, *, iters: int = 200, tol_m: float = 1e-4) -> Vec | None:
         """Damped least squares from ``q0``; None when the pose is out of reach."""
         q = np.array(q0, dtype=float)
         lam = 0.05
         for _ in range(iters):
-            T = self.fk(q)
+            fr = self.frames(q)
+            T = fr[-1]
             e_p = T_target[:3, 3] - T[:3, 3]
             e_r = _rotvec(T_target[:3, :3] @ T[:3, :3].T)
             if np.linalg.norm(e_p) < tol_m and np.linalg.norm(e_r) < 1e-3:
                 return q
             e = np.concatenate([e_p, 0.3 * e_r])
-            J = self.jacobian(q)
+            J = _jacobian(fr)  # from this iteration's frames: one forward pass, not two
             J[3:] *= 0.3
             dq = J.T @ np.linalg.solve(J @ J.T + lam**2 * np.eye(6), e)
             q = q + np.clip(dq, -0.3, 0.3)
