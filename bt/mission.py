@@ -6,6 +6,7 @@ perception or planning job, a skill) and only polls it in ``update()``.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from typing import Any
 
@@ -55,9 +56,11 @@ def perceive_frame(
     frame: Frame,
     previous: Scene | None,
     held: frozenset[int],
+    *,
+    cross_check: bool = False,
 ) -> Look:
     """The worker job: scene, pointing and watched faces from one frame."""
-    perception = perceiver.perceive(frame, previous, held)
+    perception = perceiver.perceive(frame, previous, held, cross_check=cross_check)
     pointing = perceiver.point(frame, perception)
     return Look(frame, perception, pointing, monitor.regions(frame, perception.scene))
 
@@ -92,7 +95,7 @@ class PerceptionRun:
                 return True
             self.job = self.cell.workers.submit(
                 "perceive",
-                perceive_frame,
+                functools.partial(perceive_frame, cross_check=self.cell.cross_check),
                 self.cell.perceiver,
                 self.cell.monitor,
                 self.ticket.frame,
@@ -470,7 +473,10 @@ class PlanTask(CellBehaviour):
             self.cell.say(f"I cannot do that safely: {e}.")
             return self.fail(f"no plan: {e}")
         except UnstableSceneError as e:
-            self.bb.replan = True  # what was perceived cannot stand: look again
+            # What was perceived cannot stand: look again, and with the depth segmenter
+            # (the cross-check) if the configured one made this scene.
+            self.bb.replan = True
+            self.cell.cross_check = True
             return self.fail(f"the perceived shelf is not stable: {e}")
         except Exception as e:  # noqa: BLE001 - a crashed planner ends the task, not the tree
             self.cell.say("My planner failed, so I stop this task.")
@@ -623,6 +629,7 @@ class ReportFailure(CellBehaviour):
             _finish(self.cell, goal, "failed", reason)
         else:
             self.cell.outcome = {"state": "failed", "reason": reason, "t_s": self.now()}
+            self.cell.cross_check = False
         self.bb.goal, self.bb.request, self.bb.failure = None, None, None
         self.bb.accepted, self.bb.roles, self.bb.plan = None, None, None
         return Status.SUCCESS
@@ -641,6 +648,7 @@ def _finish(cell: Cell, goal: Goal, state: str, reason: str | None) -> None:
         },
     )
     cell.outcome = {"state": state, "reason": reason, "t_s": cell.clock.now(), "goal": goal}
+    cell.cross_check = False  # the next task starts with the configured segmenter
 
 
 def face_of(scene: Scene, box_id: int) -> tuple[float, float, float]:

@@ -135,19 +135,28 @@ class Perceiver:
         self._depth_arm = GeometricSegmenter(self.config.segmenter.geometric, self.config.shelf)
 
     def perceive(
-        self, frame: Frame, previous: Scene | None = None, held: frozenset[int] = frozenset()
+        self,
+        frame: Frame,
+        previous: Scene | None = None,
+        held: frozenset[int] = frozenset(),
+        *,
+        cross_check: bool = False,
     ) -> Perception:
         """The scene in this frame; ids follow ``previous`` where boxes match by position.
 
         ``held``: ids (of ``previous``) of boxes a cup or a hand holds, which need no
-        support under them.
+        support under them. ``cross_check``: segment with the geometric (depth)
+        segmenter instead of the configured one, for when the configured one's scene
+        proved wrong (it could not stand in the twin).
         """
         check_frame(frame)
         t0 = time.perf_counter()
         with self._lock:
-            dets = self.segmenter.segment(frame)
+            dets = (self._depth_arm if cross_check else self.segmenter).segment(frame)
         t1 = time.perf_counter()
         result = self.from_detections(frame, dets, previous, held)
+        if cross_check:
+            result = replace(result, segmenter=self._depth_arm.name)
         t2 = time.perf_counter()
         result.timings_ms.update(segment=(t1 - t0) * 1e3, features=(t2 - t1) * 1e3)
         result.timings_ms["total"] = (t2 - t0) * 1e3

@@ -156,6 +156,15 @@ def test_a_box_that_is_gone_is_not_kept(rig: Rig) -> None:
     assert 99 not in result.scene.ids()
 
 
+def test_cross_check_perceives_with_the_depth_segmenter(still: tuple[Frame, np.ndarray]) -> None:
+    frame, _ = still
+    p = Perceiver(PerceptionConfig(segmenter=SegmenterConfig(kind="yolo")))
+    assert p.perceive(frame).segmenter == "yolo"
+    checked = p.perceive(frame, cross_check=True)
+    assert checked.segmenter == "geometric"
+    assert len(checked.scene.boxes) == len(SCENE.boxes)
+
+
 def test_no_arm_in_view_is_not_pointing(still: tuple[Frame, np.ndarray]) -> None:
     frame, _ = still
     p = _geometric()
