@@ -521,9 +521,10 @@ def describe_split(plan: ExecPlan) -> tuple[str, tuple[tuple[str, int], ...]]:
 class Allocate(CellBehaviour):
     """Say who does what; when the person has a share, wait for them to accept it.
 
-    SUCCESS when the person says yes (or has no share, or accepted the same share
-    before a replan); on "no", FAILURE with ``replan`` and ``roles`` = robot (the
-    robot then plans alone); FAILURE when nobody answers within ``answer_timeout_s``.
+    SUCCESS when the person says yes, or has no share, or already accepted every
+    part of it before a replan (they are not asked twice for the same boxes); on
+    "no", FAILURE with ``replan`` and ``roles`` = robot (the robot then plans
+    alone); FAILURE when nobody answers within ``answer_timeout_s``.
     """
 
     keys = ("plan", "accepted", "inbox", "roles", "replan", "failure")
@@ -535,7 +536,7 @@ class Allocate(CellBehaviour):
         if not plan.steps:
             return
         why = f" ({plan.why})" if plan.why else ""
-        if not self.share or self.share == self.bb.accepted:
+        if not self.share or set(self.share) <= set(self.bb.accepted or ()):
             self.cell.say(f"{text}{why}.")
             return
         self.cell.say(f"{text}{why}. OK?", asked=True)
@@ -548,7 +549,7 @@ class Allocate(CellBehaviour):
             text, self.bb.inbox = self.bb.inbox[0], self.bb.inbox[1:]
             intent = _yes_no(text)
             if intent is Intent.YES:
-                self.bb.accepted = self.share
+                self.bb.accepted = tuple(dict.fromkeys((*(self.bb.accepted or ()), *self.share)))
                 return Status.SUCCESS
             if intent is Intent.NO:
                 if (self.bb.roles or self.cell.config.roles) != "robot":
