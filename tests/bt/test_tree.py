@@ -11,12 +11,13 @@ from py_trees.common import Status
 
 from bt.base import reset_blackboard
 from bt.cell import Cell, CellConfig
-from bt.mission import ReplanLoop, face_of
+from bt.mission import Allocate, ReplanLoop, face_of
 from bt.runner import Runner, TickInfo
 from bt.safety import HazardLatched, ReadInputs, SafeStop, guard
 from bt.steps import PersonPutsAway
 from hal.factory import RigConfig, create_rig
 from perception.perceive import Perceiver
+from plan.tasks import ExecPlan, Step
 from sim.generator import generate_scene
 from station.scenarios import make_scenario, run_scenario
 
@@ -82,6 +83,35 @@ def test_replan_loop_retries_only_when_the_shelf_changed(cell: Cell) -> None:
     tree2 = py_trees.trees.BehaviourTree(plain_failure)
     tree2.tick()
     assert plain_failure.status is Status.FAILURE
+
+
+def test_a_share_accepted_before_a_replan_is_not_asked_again(cell: Cell) -> None:
+    def plan(*human: int) -> ExecPlan:
+        steps = [Step(i, "human", "extract", b) for i, b in enumerate(human)]
+        steps.append(Step(len(steps), "robot", "extract", 9))
+        return ExecPlan(kind="clear", target=None, steps=tuple(steps), sequence=(*human, 9))
+
+    bb = py_trees.blackboard.Client(name="test")
+    for key in ("plan", "accepted", "inbox"):
+        bb.register_key(key, access=py_trees.common.Access.WRITE)
+    bb.plan, bb.inbox = plan(1, 2, 3), []
+    first = Allocate("allocate", cell)
+    tree = py_trees.trees.BehaviourTree(first)
+    tree.tick()
+    assert first.status is Status.RUNNING  # asked "OK?"
+    bb.inbox = ["yes"]
+    tree.tick()
+    assert first.status is Status.SUCCESS
+    bb.plan = plan(3, 2)  # after a replan: boxes the person already agreed to take
+    again = Allocate("allocate again", cell)
+    py_trees.trees.BehaviourTree(again).tick()
+    assert again.status is Status.SUCCESS
+    bb.plan = plan(2, 4)  # box 4 is new to them: asked again
+    new_share = Allocate("allocate new", cell)
+    py_trees.trees.BehaviourTree(new_share).tick()
+    assert new_share.status is Status.RUNNING
+    asked = [u.text for u in cell.rig.operator.state().told if u.text.endswith("OK?")]
+    assert len(asked) == 2
 
 
 def test_after_a_failed_plan_the_person_takes_away_the_box_they_still_hold(cell: Cell) -> None:
