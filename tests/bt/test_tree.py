@@ -101,7 +101,7 @@ def test_a_share_accepted_before_a_replan_is_not_asked_again(cell: Cell) -> None
     assert first.status is Status.RUNNING  # asked "OK?"
     bb.inbox = ["yes"]
     tree.tick()
-    assert first.status is Status.SUCCESS
+    assert first.status == Status.SUCCESS  # type: ignore[comparison-overlap]
     bb.plan = plan(3, 2)  # after a replan: boxes the person already agreed to take
     again = Allocate("allocate again", cell)
     py_trees.trees.BehaviourTree(again).tick()
