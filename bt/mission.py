@@ -100,7 +100,8 @@ class PerceptionRun:
                 self.cell.monitor,
                 self.ticket.frame,
                 previous,
-                frozenset(self.cell.held_boxes),
+                # Boxes on the cup or in a hand, and boxes being worked on, may move.
+                frozenset(self.cell.held_boxes | self.cell.busy_boxes),
                 latency_s=self.cell.config.perceive_latency_s,
             )
         if not self.job.ready(self.cell.clock.now()):

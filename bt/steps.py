@@ -146,7 +146,9 @@ class StepBehaviour(CellBehaviour):
         )
 
     def _verify(self) -> Status:
-        if not self.run.poll(self.bb.scene):
+        gone = self.board.removed
+        last = self.bb.scene
+        if not self.run.poll(last.replace_boxes([b for b in last.boxes if b.id not in gone])):
             self.feedback_message = "checking the shelf"
             return Status.RUNNING
         self.cell.busy_boxes.discard(self.step.box)

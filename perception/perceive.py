@@ -60,6 +60,9 @@ class PerceptionConfig:
     #: fraction of its front face is hidden by something in front of it (an arm), or
     #: when what shows of its face is still there.
     hidden_fraction: float = 0.6
+    #: A face further than this in front of the shelf's front edge (y = 0) is not a box
+    #: on the shelf: a box being carried away, or held up in front of the camera.
+    max_overhang_m: float = 0.08
 
     def __post_init__(self) -> None:
         if self.arm_source not in ("auto", "segmenter", "depth"):
@@ -200,6 +203,8 @@ class Perceiver:
             )
             if m is None or min(m.width_m, m.height_m) < MIN_BOX_SIDE_M:
                 continue
+            if m.face_centre_m[1] < -cfg.max_overhang_m:
+                continue  # in front of the shelf: carried, not standing on it
             if any(_same_face(m, k) for k, _ in measured):
                 continue  # a duplicate detection of a box already measured
             measured.append((m, d.score))

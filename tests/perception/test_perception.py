@@ -165,6 +165,23 @@ def test_cross_check_perceives_with_the_depth_segmenter(still: tuple[Frame, np.n
     assert len(checked.scene.boxes) == len(SCENE.boxes)
 
 
+def test_a_box_carried_in_front_of_the_shelf_is_not_on_it() -> None:
+    with create_rig(RigConfig(), scene=SCENE) as r:
+        # YOLO: the depth segmenter does not see a box this far in front at all.
+        p = Perceiver(PerceptionConfig(segmenter=SegmenterConfig(kind="yolo")))
+        before = p.perceive(r.camera.read()).scene
+        assert r.runtime is not None
+        world = r.runtime.world
+        red = world.body_of(3)  # on the cup, carried 20 cm in front of the shelf
+        (x, y, z), quat = world.client.getBasePositionAndOrientation(red)
+        world.client.resetBasePositionAndOrientation(red, (x, y - 0.20, z + 0.05), quat)
+        on_cup = min(before.boxes, key=lambda b: math.dist(b.position, SCENE.box(3).position))
+        carried = p.perceive(r.camera.read(), previous=before, held=frozenset({on_cup.id}))
+    assert len(carried.scene.boxes) == len(SCENE.boxes) - 1
+    assert on_cup.id not in carried.scene.ids()
+    assert not [r for r in carried.repairs if r.kind == "kept"]
+
+
 def test_no_arm_in_view_is_not_pointing(still: tuple[Frame, np.ndarray]) -> None:
     frame, _ = still
     p = _geometric()
