@@ -7,7 +7,7 @@ perception or planning job, a skill) and only polls it in ``update()``.
 from __future__ import annotations
 
 import functools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any
 
 import py_trees
@@ -23,7 +23,7 @@ from perception.perceive import Perceiver, Perception
 from perception.pointing import PointingResult
 from plan.graph import PlanError
 from plan.tasks import ExecPlan, PlanRequest, make_plan
-from sim.scene import Scene
+from sim.scene import Box, Scene
 from sim.twin import UnstableSceneError
 from skills import BoxTarget, retreat_home_skill, stow_skill
 from skills import Status as SkillStatus
@@ -38,6 +38,8 @@ class Goal:
     kind: str  # "extract" | "clear" | "assist"
     target: int | None
     text: str
+    #: The target as it was seen when the request was grounded (None: no target).
+    seen_as: Box | None = None
 
 
 @dataclass(frozen=True)
@@ -381,7 +383,9 @@ class Disambiguate(CellBehaviour):
         return Status.RUNNING
 
     def _goal(self, kind: str, target: int | None, text: str) -> Status:
-        goal = Goal(next(self.cell.task_ids), kind, target, text)
+        scene: Scene | None = self.bb.scene
+        seen_as = scene.box(target) if target is not None and scene is not None else None
+        goal = Goal(next(self.cell.task_ids), kind, target, text, seen_as)
         self.bb.goal, self.bb.request = goal, None
         self.bb.scene_fresh = False  # plan on a new look, without the pointing arm
         self.cell.say("OK, I will clear the shelf." if target is None else f"OK, box {target}.")
@@ -441,6 +445,8 @@ class PlanTask(CellBehaviour):
     def initialise(self) -> None:
         goal, scene = self.bb.goal, self.bb.scene
         self.job: Job | None = None
+        if goal.target is not None and goal.target not in scene.ids():
+            goal = self._relocate(goal, scene)
         self.empty = goal.target is not None and goal.target not in scene.ids()
         self.bb.scene_fresh = False
         if self.empty:
@@ -457,6 +463,29 @@ class PlanTask(CellBehaviour):
         self.job = self.cell.workers.submit(
             "plan", make_plan, req, latency_s=cfg.plan_latency_s, process=True
         )
+
+    def _relocate(self, goal: Goal, scene: Scene) -> Goal:
+        """The target's id is gone from this look: the box now in its place, if one is.
+
+        Ids follow positions from look to look; a look with the person's arm in it can
+        number a box differently from the next. A box whose front covers most of the
+        target's front, at its depth, is the same box; none there: the target is gone.
+        """
+        was = goal.seen_as
+        if was is None:
+            return goal
+        face_y = was.extent_y()[0]
+        same = [
+            b.id
+            for b in scene.boxes
+            if was.front_overlap(b) > 0.5 and abs(b.extent_y()[0] - face_y) < 0.05
+        ]
+        if len(same) != 1:
+            return goal
+        self.cell.say(f"Box {goal.target} is box {same[0]} in my new view.")
+        goal = replace(goal, target=same[0], seen_as=scene.box(same[0]))
+        self.bb.goal = goal
+        return goal
 
     def update(self) -> Status:
         if self.empty:

@@ -415,7 +415,7 @@ def _hidden_boxes(
     h, w = points.shape[:2]
     skip = {b.id for b in seen} | held
     for b in previous.boxes:
-        if b.id in skip or any(_front_overlap(b, o) > 0.2 for o in seen):
+        if b.id in skip or any(b.front_overlap(o) > 0.2 for o in seen):
             continue
         face_y = b.position[1] - b.size[1] / 2
         hx, hz = 0.4 * b.size[0], 0.4 * b.size[2]
@@ -447,15 +447,6 @@ def _hidden_boxes(
                 )
             )
     return kept, notes
-
-
-def _front_overlap(a: Box, b: Box) -> float:
-    """The fraction of ``a``'s front (its x-z rectangle) that ``b``'s covers."""
-    dx = min(a.position[0] + a.size[0] / 2, b.position[0] + b.size[0] / 2) - max(
-        a.position[0] - a.size[0] / 2, b.position[0] - b.size[0] / 2
-    )
-    dz = min(a.top_z, b.top_z) - max(a.bottom_z, b.bottom_z)
-    return max(dx, 0.0) * max(dz, 0.0) / (a.size[0] * a.size[2])
 
 
 def _stable_ids(boxes: list[Box], previous: Scene | None, radius_m: float) -> list[int]:

@@ -93,6 +93,13 @@ class Box:
         ys = [p[1] for p in self.footprint_xy()]
         return min(ys), max(ys)
 
+    def front_overlap(self, other: Box) -> float:
+        """The fraction of this box's front (its x-z extent) that ``other``'s covers."""
+        (ax0, ax1), (bx0, bx1) = self.extent_x(), other.extent_x()
+        dx = min(ax1, bx1) - max(ax0, bx0)
+        dz = min(self.top_z, other.top_z) - max(self.bottom_z, other.bottom_z)
+        return max(dx, 0.0) * max(dz, 0.0) / ((ax1 - ax0) * self.size[2])
+
 
 @dataclass(frozen=True, kw_only=True)
 class Scene:

@@ -11,7 +11,7 @@ from py_trees.common import Status
 
 from bt.base import reset_blackboard
 from bt.cell import Cell, CellConfig
-from bt.mission import Allocate, ReplanLoop, face_of
+from bt.mission import Allocate, Goal, PlanTask, ReplanLoop, face_of
 from bt.runner import Runner, TickInfo
 from bt.safety import HazardLatched, ReadInputs, SafeStop, guard
 from bt.steps import PersonPutsAway
@@ -19,6 +19,7 @@ from hal.factory import RigConfig, create_rig
 from perception.perceive import Perceiver
 from plan.tasks import ExecPlan, Step
 from sim.generator import generate_scene
+from sim.scene import Box, Scene
 from station.scenarios import make_scenario, run_scenario
 
 
@@ -83,6 +84,17 @@ def test_replan_loop_retries_only_when_the_shelf_changed(cell: Cell) -> None:
     tree2 = py_trees.trees.BehaviourTree(plain_failure)
     tree2.tick()
     assert plain_failure.status is Status.FAILURE
+
+
+def test_a_target_renumbered_between_looks_is_found_by_its_place(cell: Cell) -> None:
+    seen = Box(id=10, size=(0.2, 0.2, 0.2), position=(0.3, 0.1, 0.1))
+    other = Box(id=4, size=(0.2, 0.2, 0.2), position=(0.6, 0.1, 0.1))
+    goal = Goal(1, "extract", 10, "this one", seen)
+    task = PlanTask("plan", cell)
+    renumbered = Scene(boxes=(Box(id=9, size=(0.2, 0.2, 0.2), position=(0.305, 0.1, 0.1)), other))
+    assert task._relocate(goal, renumbered).target == 9
+    gone = Scene(boxes=(other,))
+    assert task._relocate(goal, gone).target == 10
 
 
 def test_a_share_accepted_before_a_replan_is_not_asked_again(cell: Cell) -> None:
