@@ -63,6 +63,9 @@ class PerceptionConfig:
     #: A face further than this in front of the shelf's front edge (y = 0) is not a box
     #: on the shelf: a box being carried away, or held up in front of the camera.
     max_overhang_m: float = 0.08
+    #: A box that sinks up to this far into the box under it: both faces' masks ran
+    #: over the seam between them; the seam is put halfway (both get shorter).
+    seam_m: float = 0.03
 
     def __post_init__(self) -> None:
         if self.arm_source not in ("auto", "segmenter", "depth"):
@@ -228,6 +231,8 @@ class Perceiver:
             shelf=shelf, boxes=tuple(sorted(final_boxes + kept_boxes, key=lambda b: b.id))
         )
         if cfg.repair and scene.boxes:
+            scene, seams = _split_seams(scene, cfg.seam_m)
+            repairs += seams
             scene, snapped = repair_scene(scene)
             repairs += snapped
             scene, inferred = infer_hidden_supports(scene, held=held)
@@ -447,6 +452,55 @@ def _hidden_boxes(
                 )
             )
     return kept, notes
+
+
+def _split_seams(scene: Scene, seam_m: float) -> tuple[Scene, list[Repair]]:
+    """Put the seam between a box and the box it sinks into halfway, bottom-up.
+
+    A face's measured extent runs over its edges by about a pixel and a rim; two
+    stacked boxes then overlap by a few millimetres. Lifting the upper box onto the
+    lower one (the generic repair) adds the overlap to every box above; splitting
+    it keeps each box's outer edges where they were measured.
+    """
+    boxes = {b.id: b for b in scene.boxes}
+    notes: list[Repair] = []
+    for box_id in sorted(boxes, key=lambda i: (boxes[i].bottom_z, i)):
+        top = boxes[box_id]
+        (x0, x1), (y0, y1) = top.extent_x(), top.extent_y()
+        under = [
+            b
+            for b in boxes.values()
+            if b.id != box_id
+            and 0 < b.top_z - top.bottom_z <= seam_m
+            and b.bottom_z < top.bottom_z
+            and min(x1, b.extent_x()[1]) - max(x0, b.extent_x()[0]) > 0.3 * (x1 - x0)
+            and min(y1, b.extent_y()[1]) - max(y0, b.extent_y()[0]) > 0
+        ]
+        if not under:
+            continue
+        sink = max(b.top_z for b in under) - top.bottom_z
+        seam = top.bottom_z + sink / 2
+        boxes[box_id] = _with_z_extent(top, seam, top.top_z)
+        for b in under:
+            if b.top_z > seam:
+                boxes[b.id] = _with_z_extent(b, b.bottom_z, seam)
+        notes.append(
+            Repair(
+                box_id,
+                "seam",
+                (0.0, 0.0, sink / 2),
+                f"sank {sink * 1000:.1f} mm into the box under it: the seam put halfway",
+            )
+        )
+    return scene.replace_boxes([boxes[b.id] for b in scene.boxes]), notes
+
+
+def _with_z_extent(box: Box, bottom: float, top: float) -> Box:
+    w, d, _ = box.size
+    x, y, _ = box.position
+    return replace(
+        box, size=(w, d, round(top - bottom, 6)), position=(x, y, round((top + bottom) / 2, 6))
+    )
 
 
 def _stable_ids(boxes: list[Box], previous: Scene | None, radius_m: float) -> list[int]:
