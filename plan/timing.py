@@ -4,11 +4,12 @@ A robot extraction is what the extract skill does: a straight move from the drop
 zone (where the previous box went; home for the first) to 10 cm in front of the
 box's front face, at full speed to 3 cm from it, the guarded approach at 4 cm/s
 to the face, grip, a straight pull-out by the box's depth plus 5 cm, a straight
-carry to the drop zone, release; plus one tick per move (the tree sees a move
-end at its next tick). `tests/plan/test_schedule.py` runs the skill and compares. Each motion's time
-comes from :mod:`hal.sim.kinematics` (the H2515's joint-speed limits and the
-collaborative TCP cap), exactly as the simulated arm would take it. The
-person's time per box comes from configuration (default 4 s).
+carry until the box's centre is over the drop zone, release; plus one tick per
+move (the tree sees a move end at its next tick). `tests/plan/test_schedule.py`
+runs the skill and compares. Each motion's time comes from
+:mod:`hal.sim.kinematics` (the H2515's joint-speed limits and the collaborative
+TCP cap), exactly as the simulated arm would take it. The person's time per box
+comes from configuration (default 4 s).
 """
 
 from __future__ import annotations
@@ -62,7 +63,10 @@ def robot_extract_s(box: Box, config: TimingConfig | None = None) -> float | Non
         tcp_speed_cap_mps=cfg.arm.tcp_speed_cap_mps,
     )
     cap = cfg.arm.tcp_speed_cap_mps
-    q = model.ik(_pose(np.asarray(cfg.drop_zone_m)), np.radians(cfg.arm.home_q_deg))
+    # The cup releases a box with its centre over the drop zone (skills.drop_point);
+    # the previous box is taken to have been as deep as this one.
+    drop = np.asarray(cfg.drop_zone_m) - np.array([0.0, box.size[1] / 2, 0.0])
+    q = model.ik(_pose(drop), np.radians(cfg.arm.home_q_deg))
     if q is None:
         return None
     face = np.array([box.position[0], box.extent_y()[0], box.position[2]])
@@ -71,7 +75,7 @@ def robot_extract_s(box: Box, config: TimingConfig | None = None) -> float | Non
         (face - np.array([0.0, GUARD_M, 0.0]), cap),
         (face, min(cap, GUARD_SPEED_MPS)),
         (face - np.array([0.0, box.size[1] + PULL_MARGIN_M, 0.0]), cap),
-        (np.asarray(cfg.drop_zone_m), cap),
+        (drop, cap),
     ]
     total = cfg.grip_s + cfg.release_s + EXTRACT_PHASES * cfg.tick_s
     for p, speed in waypoints:

@@ -38,6 +38,8 @@ class SkillConfig:
     contact_overshoot_m: float = 0.025
     pull_margin_m: float = 0.05
     back_off_m: float = 0.10
+    #: Where a carried box's centre is released (the cup stops half the box's depth in
+    #: front of it: a box hangs behind the cup by its depth).
     drop_zone_m: Position = (1.15, -0.40, 0.45)
     home_q_deg: tuple[float, ...] = HOME_Q_DEG
     #: When stowing a box held at an unknown depth, pull it out this far first.
@@ -118,9 +120,15 @@ def _approach(box: BoxTarget, cfg: SkillConfig) -> list[MoveLinear | VacuumOn | 
     ]
 
 
+def drop_point(cfg: SkillConfig, depth_m: float) -> Position:
+    """Where the cup releases a box ``depth_m`` deep: its centre over the drop zone."""
+    x, y, z = cfg.drop_zone_m
+    return (x, y - depth_m / 2, z)
+
+
 def _take_out(box: BoxTarget, cfg: SkillConfig) -> list[MoveLinear | ExpectHolding | Release]:
     """The box on the cup: pull straight out, check it came along, carry, release."""
-    drop = cfg.drop_zone_m
+    drop = drop_point(cfg, box.depth_m)
     return [
         MoveLinear("pull out", _from_tcp(-(box.depth_m + cfg.pull_margin_m))),
         ExpectHolding("box left its place", box.box_id),
@@ -163,7 +171,7 @@ def retreat_home_skill(fx: Effectors, cfg: SkillConfig | None = None) -> PhasedS
 def stow_skill(fx: Effectors, cfg: SkillConfig | None = None) -> PhasedSkill:
     """After an interruption: put a box still on the cup in the drop zone, then go home."""
     c = cfg or SkillConfig()
-    drop = c.drop_zone_m
+    drop = drop_point(c, c.stow_pull_m)  # the depth is unknown: as deep as it is pulled
     phases = []
     if fx.suction.state().holding:
         phases = [

@@ -139,7 +139,8 @@ def test_robot_times_are_what_the_extract_skill_takes() -> None:
     with create_rig(RigConfig(), scene=Scene(boxes=(box,))) as rig:
         clock = rig.clock
         assert isinstance(clock, SimClock)
-        rig.arm.move_linear(Pose(cfg.drop_zone_m, TOOL_INTO_SHELF))
+        x, y, z = cfg.drop_zone_m  # where the last box (as deep as this one) was released
+        rig.arm.move_linear(Pose((x, y - box.size[1] / 2, z), TOOL_INTO_SHELF))
         while rig.arm.state().moving:
             clock.advance(cfg.tick_s)
         # The target is where the skill grips (near the face's top); the time model
