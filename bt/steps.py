@@ -271,6 +271,7 @@ class PersonPutsAway(CellBehaviour):
 
     def initialise(self) -> None:
         self.n_done: int | None = None
+        self.refused: str | None = None
         held = self.cell.person_holding
         if held is None or self.cell.rig.operator.state().holding is None:
             self.cell.person_holding = None
@@ -278,9 +279,14 @@ class PersonPutsAway(CellBehaviour):
         box, at = held
         self.cell.say(f"Please take box {box}, which you are holding, off the shelf now.")
         self.n_done = len(self.cell.rig.operator.state().done)
-        self.cell.rig.operator.extract(box, at_m=at)
+        try:
+            self.cell.rig.operator.extract(box, at_m=at)
+        except HalError as e:
+            self.refused = f"{type(e).__name__}: {e}"
 
     def update(self) -> Status:
+        if self.refused is not None:
+            return self.fail(f"the person could not take away the box they hold: {self.refused}")
         if self.n_done is None:
             return Status.SUCCESS
         st = self.cell.rig.operator.state()
