@@ -262,34 +262,36 @@ def _held(cell: Cell, board: Board, agent: str, step: Step) -> None:
 class PersonPutsAway(CellBehaviour):
     """After a failed plan: the person takes away the box they still hold.
 
-    SUCCESS at once when the person holds nothing, else when they have taken it
-    away; FAILURE when they could not (the task then fails: nobody may plan around
-    a box a hand still holds) with ``failure``.
+    RUNNING while the person finishes a task they are on, then while they take the
+    held box away; SUCCESS when they hold nothing (at once, or once it is away);
+    FAILURE with ``failure`` when they could not (nobody may plan around a box a
+    hand still holds).
     """
 
     keys = ("failure",)
 
     def initialise(self) -> None:
         self.n_done: int | None = None
-        self.refused: str | None = None
-        held = self.cell.person_holding
-        if held is None or self.cell.rig.operator.state().holding is None:
-            self.cell.person_holding = None
-            return
-        box, at = held
-        self.cell.say(f"Please take box {box}, which you are holding, off the shelf now.")
-        self.n_done = len(self.cell.rig.operator.state().done)
-        try:
-            self.cell.rig.operator.extract(box, at_m=at)
-        except HalError as e:
-            self.refused = f"{type(e).__name__}: {e}"
 
     def update(self) -> Status:
-        if self.refused is not None:
-            return self.fail(f"the person could not take away the box they hold: {self.refused}")
+        op = self.cell.rig.operator
+        st = op.state()
         if self.n_done is None:
-            return Status.SUCCESS
-        st = self.cell.rig.operator.state()
+            if st.task is not None:
+                self.feedback_message = "waiting for the person to finish their task"
+                return Status.RUNNING
+            held = self.cell.person_holding
+            if held is None or st.holding is None:
+                self.cell.person_holding = None
+                return Status.SUCCESS
+            box, at = held
+            self.cell.say(f"Please take box {box}, which you are holding, off the shelf now.")
+            self.n_done = len(st.done)
+            try:
+                op.extract(box, at_m=at)
+            except HalError as e:
+                return self.fail(f"the person could not take away box {box}: {e}")
+            return Status.RUNNING
         if len(st.done) > self.n_done:
             assert self.cell.person_holding is not None
             self.cell.held_boxes.discard(self.cell.person_holding[0])

@@ -4,7 +4,7 @@ A robot extraction is what the extract skill does: a straight move from the drop
 zone (where the previous box went; home for the first) to 10 cm in front of the
 box's front face, at full speed to 3 cm from it, the guarded approach at 4 cm/s
 to the face, grip, a straight pull-out by the box's depth plus 5 cm, a straight
-carry until the box's centre is over the drop zone, release; plus one tick per
+carry to the drop zone (further out for a deep box), release; plus one tick per
 move (the tree sees a move end at its next tick). `tests/plan/test_schedule.py`
 runs the skill and compares. Each motion's time comes from
 :mod:`hal.sim.kinematics` (the H2515's joint-speed limits and the collaborative
@@ -39,6 +39,7 @@ class TimingConfig:
     grip_s: float = 0.5
     release_s: float = 0.5
     drop_zone_m: tuple[float, float, float] = (1.15, -0.40, 0.45)
+    drop_clear_y_m: float = -0.28
     tick_s: float = 0.1
 
     def __post_init__(self) -> None:
@@ -63,9 +64,10 @@ def robot_extract_s(box: Box, config: TimingConfig | None = None) -> float | Non
         tcp_speed_cap_mps=cfg.arm.tcp_speed_cap_mps,
     )
     cap = cfg.arm.tcp_speed_cap_mps
-    # The cup releases a box with its centre over the drop zone (skills.drop_point);
+    # Where the cup releases this box (skills.drop_point: a deep box further out);
     # the previous box is taken to have been as deep as this one.
-    drop = np.asarray(cfg.drop_zone_m) - np.array([0.0, box.size[1] / 2, 0.0])
+    x, y, z = cfg.drop_zone_m
+    drop = np.array([x, min(y, cfg.drop_clear_y_m - box.size[1] / 2), z])
     q = model.ik(_pose(drop), np.radians(cfg.arm.home_q_deg))
     if q is None:
         return None

@@ -38,9 +38,13 @@ class SkillConfig:
     contact_overshoot_m: float = 0.025
     pull_margin_m: float = 0.05
     back_off_m: float = 0.10
-    #: Where a carried box's centre is released (the cup stops half the box's depth in
-    #: front of it: a box hangs behind the cup by its depth).
+    #: Where the cup releases a carried box.
     drop_zone_m: Position = (1.15, -0.40, 0.45)
+    #: A box hangs behind the cup by its depth: a deep one is carried further out, so
+    #: that its centre is released at least this far in front of the shelf (the tote).
+    drop_clear_y_m: float = -0.28
+    #: The depth taken for a box stowed after an interruption (its depth is not known).
+    stow_depth_m: float = 0.32
     home_q_deg: tuple[float, ...] = HOME_Q_DEG
     #: When stowing a box held at an unknown depth, pull it out this far first.
     stow_pull_m: float = 0.40
@@ -121,9 +125,10 @@ def _approach(box: BoxTarget, cfg: SkillConfig) -> list[MoveLinear | VacuumOn | 
 
 
 def drop_point(cfg: SkillConfig, depth_m: float) -> Position:
-    """Where the cup releases a box ``depth_m`` deep: its centre over the drop zone."""
+    """Where the cup releases a box ``depth_m`` deep: the drop zone, or further out until
+    the box's centre is in front of ``drop_clear_y_m``."""
     x, y, z = cfg.drop_zone_m
-    return (x, y - depth_m / 2, z)
+    return (x, min(y, cfg.drop_clear_y_m - depth_m / 2), z)
 
 
 def _take_out(box: BoxTarget, cfg: SkillConfig) -> list[MoveLinear | ExpectHolding | Release]:
@@ -171,7 +176,7 @@ def retreat_home_skill(fx: Effectors, cfg: SkillConfig | None = None) -> PhasedS
 def stow_skill(fx: Effectors, cfg: SkillConfig | None = None) -> PhasedSkill:
     """After an interruption: put a box still on the cup in the drop zone, then go home."""
     c = cfg or SkillConfig()
-    drop = drop_point(c, c.stow_pull_m)  # the depth is unknown: as deep as it is pulled
+    drop = drop_point(c, c.stow_depth_m)
     phases = []
     if fx.suction.state().holding:
         phases = [

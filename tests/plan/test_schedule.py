@@ -140,7 +140,8 @@ def test_robot_times_are_what_the_extract_skill_takes() -> None:
         clock = rig.clock
         assert isinstance(clock, SimClock)
         x, y, z = cfg.drop_zone_m  # where the last box (as deep as this one) was released
-        rig.arm.move_linear(Pose((x, y - box.size[1] / 2, z), TOOL_INTO_SHELF))
+        y = min(y, cfg.drop_clear_y_m - box.size[1] / 2)
+        rig.arm.move_linear(Pose((x, y, z), TOOL_INTO_SHELF))
         while rig.arm.state().moving:
             clock.advance(cfg.tick_s)
         # The target is where the skill grips (near the face's top); the time model
