@@ -196,10 +196,8 @@ class ShelfWorld:
             )
             mass = self.physics.box_density_kgpm3 * box.size[0] * box.size[1] * box.size[2]
             quat = pybullet.getQuaternionFromEuler((0, 0, math.radians(box.yaw_deg)))
-            links = [self._rim_link(box)]
-            if box.label:
-                links.append(self._label_link(box))
-            link_args = {k: [v for link in links for v in link[k]] for k in links[0]}
+            links = [self._rim_link(box)] + ([self._label_link(box)] if box.label else [])
+            link_args = _visual_links(links)
             body = int(
                 c.createMultiBody(
                     mass, col, vis, basePosition=box.position, baseOrientation=quat, **link_args
@@ -218,7 +216,7 @@ class ShelfWorld:
             self._boxes[box.id] = box
             return body
 
-    def _rim_link(self, box: Box) -> dict[str, list[object]]:
+    def _rim_link(self, box: Box) -> tuple[int, tuple[float, float, float]]:
         # The front face's edges, drawn darker: a real box's rounded, worn edges and
         # the seam between two boxes are visible to a camera; a flat-coloured cuboid's
         # are not, and two flush boxes of one colour would look like one.
@@ -241,37 +239,15 @@ class ShelfWorld:
         vis = self.client.createVisualShape(
             pybullet.GEOM_MESH, vertices=verts, indices=tris, rgbaColor=(*rgb, 1)
         )
-        return {
-            "linkMasses": [1e-4],
-            "linkCollisionShapeIndices": [-1],
-            "linkVisualShapeIndices": [vis],
-            "linkPositions": [(0.0, 0.0, 0.0)],
-            "linkOrientations": [(0, 0, 0, 1)],
-            "linkInertialFramePositions": [(0, 0, 0)],
-            "linkInertialFrameOrientations": [(0, 0, 0, 1)],
-            "linkParentIndices": [0],
-            "linkJointTypes": [pybullet.JOINT_FIXED],
-            "linkJointAxis": [(0, 0, 1)],
-        }
+        return int(vis), (0.0, 0.0, 0.0)
 
-    def _label_link(self, box: Box) -> dict[str, list[object]]:
+    def _label_link(self, box: Box) -> tuple[int, tuple[float, float, float]]:
         # A thin visual-only plate on the front face (-y side), no collision shape.
         lw, lh = min(0.12, box.size[0] * 0.6), min(0.08, box.size[2] * 0.45)
         vis = self.client.createVisualShape(
             pybullet.GEOM_BOX, halfExtents=(lw / 2, 0.0005, lh / 2), rgbaColor=(*LABEL_RGB, 1)
         )
-        return {
-            "linkMasses": [1e-4],
-            "linkCollisionShapeIndices": [-1],
-            "linkVisualShapeIndices": [vis],
-            "linkPositions": [(0.0, -box.size[1] / 2 - 0.0006, 0.0)],
-            "linkOrientations": [(0, 0, 0, 1)],
-            "linkInertialFramePositions": [(0, 0, 0)],
-            "linkInertialFrameOrientations": [(0, 0, 0, 1)],
-            "linkParentIndices": [0],
-            "linkJointTypes": [pybullet.JOINT_FIXED],
-            "linkJointAxis": [(0, 0, 1)],
-        }
+        return int(vis), (0.0, -box.size[1] / 2 - 0.0006, 0.0)
 
     def remove_box(self, box_id: int) -> None:
         """Delete a box; every other box wakes up (it may have rested on this one)."""
@@ -424,3 +400,21 @@ def _wrap_yaw(yaw_deg: float) -> float:
     """Into [-180, 180), rounded to 0.01 degree, with no negative zero."""
     y = round((yaw_deg + 180.0) % 360.0 - 180.0, 2)
     return 0.0 if y == 0.0 else y
+
+
+def _visual_links(links: list[tuple[int, tuple[float, float, float]]]) -> dict[str, list[object]]:
+    """createMultiBody link arguments for visual-only plates (shape id, offset) fixed
+    to the base: no collision shape, negligible mass."""
+    n = len(links)
+    return {
+        "linkMasses": [1e-4] * n,
+        "linkCollisionShapeIndices": [-1] * n,
+        "linkVisualShapeIndices": [vis for vis, _ in links],
+        "linkPositions": [pos for _, pos in links],
+        "linkOrientations": [(0, 0, 0, 1)] * n,
+        "linkInertialFramePositions": [(0, 0, 0)] * n,
+        "linkInertialFrameOrientations": [(0, 0, 0, 1)] * n,
+        "linkParentIndices": [0] * n,
+        "linkJointTypes": [pybullet.JOINT_FIXED] * n,
+        "linkJointAxis": [(0, 0, 1)] * n,
+    }
