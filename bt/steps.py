@@ -59,6 +59,7 @@ class StepBehaviour(CellBehaviour):
         self.skill: Skill | None = None
         self.run = PerceptionRun(cell)
         self.t_start = 0.0
+        self.last_look: Scene | None = None
 
     # --- the lifecycle ---------------------------------------------------------
     def initialise(self) -> None:
@@ -90,6 +91,9 @@ class StepBehaviour(CellBehaviour):
                 return Status.SUCCESS
             self.board.removed.add(self.step.box)
             self.phase = "verify"
+            # Ids of the new look follow the last one, without the boxes taken off since.
+            last, gone = self.bb.scene, self.board.removed
+            self.last_look = last.replace_boxes([b for b in last.boxes if b.id not in gone])
             self.run.start()
         return self._verify()
 
@@ -146,9 +150,7 @@ class StepBehaviour(CellBehaviour):
         )
 
     def _verify(self) -> Status:
-        gone = self.board.removed
-        last = self.bb.scene
-        if not self.run.poll(last.replace_boxes([b for b in last.boxes if b.id not in gone])):
+        if not self.run.poll(self.last_look):
             self.feedback_message = "checking the shelf"
             return Status.RUNNING
         self.cell.busy_boxes.discard(self.step.box)
