@@ -43,7 +43,6 @@ class CellConfig:
     motion_threshold_m: float = 0.03
     #: A box found more than this from where it was expected means the shelf changed.
     verify_tolerance_m: float = 0.05
-    min_gap_m: float = 0.15
     #: Who may work: "shared", "robot" (robot only) or "human" (person only).
     roles: str = "shared"
     #: What "take this box" means: "extract" (safe sequence) or "assist" (with a hold).

@@ -123,7 +123,7 @@ class StepBehaviour(CellBehaviour):
         if box is not None and box in self.board.scene.ids():
             scene = self.board.scene
             gap = x_gap_m(scene.box(self.step.box).extent_x(), scene.box(box).extent_x())
-            if gap < self.cell.config.min_gap_m:
+            if gap < self.cell.config.plan.schedule.min_gap_m:
                 return f"waiting for room: the {other} works at box {box}"
         return None
 

@@ -60,6 +60,12 @@ class PerceptionConfig:
     #: fraction of its front face is hidden by something in front of it (an arm), or
     #: when what shows of its face is still there.
     hidden_fraction: float = 0.6
+    #: A box seen now whose face is hidden over at least this fraction (something nearer
+    #: covers part of it) and whose visible part lies within where it was last time
+    #: (``partial_tolerance_m``) keeps its last pose: the part seen is partial, and a
+    #: partial face would put its centre off by half of what is hidden.
+    partial_hidden_fraction: float = 0.05
+    partial_tolerance_m: float = 0.02
     #: A face further than this in front of the shelf's front edge (y = 0) is not a box
     #: on the shelf: a box being carried away, or held up in front of the camera.
     max_overhang_m: float = 0.08
@@ -186,32 +192,7 @@ class Perceiver:
         arm = max(arms, key=lambda d: d.area_px) if arms else None
         if cfg.arm_source == "depth" or (arm is None and cfg.arm_source == "auto"):
             arm = self._depth_arm.detect_arm(frame, points)
-        box_dets = _mask_nms(box_dets)
-        masks = exclusive_masks([d.mask for d in box_dets])
-        claimed = np.zeros(frame.depth_m.shape, dtype=np.int32)
-        for mk in masks:
-            claimed += mk
-        if arm is not None:
-            claimed += arm.mask.astype(np.int32) * 1000
-        measured: list[tuple[FaceMeasurement, float]] = []
-        for d, mk in zip(box_dets, masks, strict=True):
-            m = measure_box(
-                frame,
-                points=points,
-                lab=lab,
-                mask=mk,
-                claimed=claimed,
-                shelf=shelf,
-                config=cfg.features,
-            )
-            if m is None or min(m.width_m, m.height_m) < MIN_BOX_SIDE_M:
-                continue
-            if m.face_centre_m[1] < -cfg.max_overhang_m:
-                continue  # in front of the shelf: carried, not standing on it
-            if any(_same_face(m, k) for k, _ in measured):
-                continue  # a duplicate detection of a box already measured
-            measured.append((m, d.score))
-        measured = _distrust_hidden_faces(measured, shelf, cfg.features)
+        measured = self._measure_faces(frame, points, lab, _mask_nms(box_dets), arm)
         boxes = [_to_box(i + 1, m, shelf) for i, (m, _) in enumerate(measured)]
         order = _reading_order(boxes)
         ids = _stable_ids([boxes[i] for i in order], previous, cfg.match_radius_m)
@@ -224,9 +205,15 @@ class Perceiver:
             perceived.append(
                 PerceivedBox(b, m.distance_m, m.depth_source, m.face_centre_m, score, m)
             )
-        kept_boxes, repairs = _hidden_boxes(
+        final_boxes, repairs = _partly_hidden(
             points, frame, previous, seen=final_boxes, held=held, cfg=cfg
         )
+        by_id = {b.id: b for b in final_boxes}
+        perceived = [replace(p, box=by_id[p.box.id]) for p in perceived]
+        kept_boxes, hidden_notes = _hidden_boxes(
+            points, frame, previous, seen=final_boxes, held=held, cfg=cfg
+        )
+        repairs += hidden_notes
         scene = Scene(
             shelf=shelf, boxes=tuple(sorted(final_boxes + kept_boxes, key=lambda b: b.id))
         )
@@ -251,6 +238,43 @@ class Perceiver:
             timings_ms={},
             points=points,
         )
+
+    def _measure_faces(
+        self,
+        frame: Frame,
+        points: FloatArray,
+        lab: FloatArray,
+        box_dets: list[Detection],
+        arm: Detection | None,
+    ) -> list[tuple[FaceMeasurement, float]]:
+        """Each box detection's front face (with its score), without carried boxes and
+        duplicates, hidden top faces distrusted."""
+        cfg = self.config
+        masks = exclusive_masks([d.mask for d in box_dets])
+        claimed = np.zeros(frame.depth_m.shape, dtype=np.int32)
+        for mk in masks:
+            claimed += mk
+        if arm is not None:
+            claimed += arm.mask.astype(np.int32) * 1000
+        measured: list[tuple[FaceMeasurement, float]] = []
+        for d, mk in zip(box_dets, masks, strict=True):
+            m = measure_box(
+                frame,
+                points=points,
+                lab=lab,
+                mask=mk,
+                claimed=claimed,
+                shelf=cfg.shelf,
+                config=cfg.features,
+            )
+            if m is None or min(m.width_m, m.height_m) < MIN_BOX_SIDE_M:
+                continue
+            if m.face_centre_m[1] < -cfg.max_overhang_m:
+                continue  # in front of the shelf: carried, not standing on it
+            if any(_same_face(m, k) for k, _ in measured):
+                continue  # a duplicate detection of a box already measured
+            measured.append((m, d.score))
+        return _distrust_hidden_faces(measured, cfg.shelf, cfg.features)
 
     def point(
         self, frame: Frame, perception: Perception, method: PointingMethod | None = None
@@ -417,29 +441,14 @@ def _hidden_boxes(
         return [], []
     kept: list[Box] = []
     notes: list[Repair] = []
-    h, w = points.shape[:2]
     skip = {b.id for b in seen} | held
     for b in previous.boxes:
         if b.id in skip or any(b.front_overlap(o) > 0.2 for o in seen):
             continue
-        face_y = b.position[1] - b.size[1] / 2
-        hx, hz = 0.4 * b.size[0], 0.4 * b.size[2]
-        x, z = b.position[0], b.position[2]
-        corners = np.array([[x + sx * hx, face_y, z + sz * hz] for sx in (-1, 1) for sz in (-1, 1)])
-        uv = project(frame, corners)
-        u0, v0 = np.floor(uv.min(axis=0)).astype(int)
-        u1, v1 = np.ceil(uv.max(axis=0)).astype(int)
-        u0, u1, v0, v1 = max(u0, 0), min(u1, w), max(v0, 0), min(v1, h)
-        if u1 - u0 < 2 or v1 - v0 < 2:
+        cover = _face_cover(points, frame, b, inset=0.8)
+        if cover is None:
             continue
-        y = points[v0:v1:2, u0:u1:2, 1]
-        y = y[np.isfinite(y)]
-        if y.size < 20:
-            continue
-        front = y < face_y - 0.03
-        shows = int((~front).sum())
-        on_face = int((np.abs(y - face_y) < 0.02).sum())
-        hidden = float(front.mean())
+        hidden, shows, on_face = cover
         if hidden >= cfg.hidden_fraction or (shows >= 20 and on_face >= 0.7 * shows):
             kept.append(b)
             notes.append(
@@ -452,6 +461,97 @@ def _hidden_boxes(
                 )
             )
     return kept, notes
+
+
+def _face_cover(
+    points: FloatArray, frame: Frame, box: Box, *, inset: float
+) -> tuple[float, int, int] | None:
+    """How the depth image sees ``box``'s front face (its central ``inset`` part).
+
+    Returns (fraction hidden by something 3 cm or more in front of the face, points
+    not hidden, points on the face within 2 cm), or None when the face is out of view.
+    """
+    h, w = points.shape[:2]
+    face_y = box.position[1] - box.size[1] / 2
+    hx, hz = inset / 2 * box.size[0], inset / 2 * box.size[2]
+    x, z = box.position[0], box.position[2]
+    corners = np.array([[x + sx * hx, face_y, z + sz * hz] for sx in (-1, 1) for sz in (-1, 1)])
+    uv = project(frame, corners)
+    u0, v0 = np.floor(uv.min(axis=0)).astype(int)
+    u1, v1 = np.ceil(uv.max(axis=0)).astype(int)
+    u0, u1, v0, v1 = max(u0, 0), min(u1, w), max(v0, 0), min(v1, h)
+    if u1 - u0 < 2 or v1 - v0 < 2:
+        return None
+    y = points[v0:v1:2, u0:u1:2, 1]
+    y = y[np.isfinite(y)]
+    if y.size < 20:
+        return None
+    front = y < face_y - 0.03
+    return float(front.mean()), int((~front).sum()), int((np.abs(y - face_y) < 0.02).sum())
+
+
+def _partly_hidden(
+    points: FloatArray,
+    frame: Frame,
+    previous: Scene | None,
+    *,
+    seen: list[Box],
+    held: frozenset[int],
+    cfg: PerceptionConfig,
+) -> tuple[list[Box], list[Repair]]:
+    """Seen boxes, each partly hidden one at its last pose when what shows fits in it.
+
+    Something in front of a face (an arm, a carried box) leaves a partial mask,
+    whose centre is off by half of what is hidden: a box would seem to move when
+    an arm passes. A box that really moved shows outside where it was, has lost
+    both edges along an axis, or is at another depth; it keeps its new measurement.
+    """
+    if previous is None:
+        return seen, []
+    last = {b.id: b for b in previous.boxes}
+    out: list[Box] = []
+    notes: list[Repair] = []
+    for b in seen:
+        p = last.get(b.id)
+        cover = None if p is None or b.id in held else _face_cover(points, frame, p, inset=0.96)
+        if p is None or cover is None or cover[0] < cfg.partial_hidden_fraction:
+            out.append(b)
+            continue
+        if not _fits_in(b, p, cfg.partial_tolerance_m):
+            out.append(b)
+            continue
+        out.append(p)
+        notes.append(
+            Repair(
+                b.id,
+                "kept",
+                (0.0, 0.0, 0.0),
+                f"{cover[0]:.0%} of its face hidden; what shows fits where it was: "
+                "kept from the last look",
+            )
+        )
+    return out, notes
+
+
+def _fits_in(seen: Box, last: Box, tol_m: float) -> bool:
+    """Whether ``seen``'s face is ``last``'s with a part hidden.
+
+    Along x and along z the seen extent lies within the last one and keeps at
+    least one of its edges (something in front cuts a face from a side; a box
+    that moved shifts both edges), and the face is at the same depth.
+    """
+
+    def z_extent(b: Box) -> tuple[float, float]:
+        return b.position[2] - b.size[2] / 2, b.position[2] + b.size[2] / 2
+
+    for (s0, s1), (l0, l1) in (
+        (seen.extent_x(), last.extent_x()),
+        (z_extent(seen), z_extent(last)),
+    ):
+        inside = s0 >= l0 - tol_m and s1 <= l1 + tol_m
+        if not inside or min(abs(s0 - l0), abs(s1 - l1)) > tol_m:
+            return False
+    return abs(seen.extent_y()[0] - last.extent_y()[0]) <= tol_m
 
 
 def _split_seams(scene: Scene, seam_m: float) -> tuple[Scene, list[Repair]]:

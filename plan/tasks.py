@@ -3,9 +3,10 @@
 A task (extract a box, clear the shelf, extract with a hold) becomes an
 :class:`ExecPlan`: an ordered list of :class:`Step`\\ s, each done by the robot or
 the person, each listing the steps that must be finished before it may start
-(the BRG's precedence: a box comes off only after every box it holds up).
-:func:`make_plan` is a plain function of plain values, so it runs in a worker
-process and its result is logged as JSON.
+(the BRG's precedence: a box comes off only after every box it holds up; in a
+shared clearing also the schedule's order of two tasks too close to run side by
+side, see :func:`_schedule_order`). :func:`make_plan` is a plain function of
+plain values, so it runs in a worker process and its result is logged as JSON.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ import networkx as nx
 
 from plan.graph import CycleError, PlanError, removal_set, safe_sequence, top_first
 from plan.pipeline import Brg, PlanConfig, measure, plan_clearing
-from plan.schedule import Schedule, ScheduleError
+from plan.schedule import Schedule, ScheduleError, x_gap_m
 from plan.timing import robot_times
 from sim.scene import Scene
 from sim.twin import Twin
@@ -106,20 +107,47 @@ class ExecPlan:
 
 
 def _extract_steps(
-    g: nx.DiGraph, order: list[int], owner: dict[int, str], first_id: int = 0
+    g: nx.DiGraph,
+    order: list[int],
+    owner: dict[int, str],
+    first_id: int = 0,
+    *,
+    also_after: dict[int, set[int]] | None = None,
 ) -> list[Step]:
-    """Extraction steps in ``order``; each waits for the boxes it holds up."""
+    """Extraction steps in ``order``; each waits for the boxes it holds up (and for the
+    boxes in ``also_after``, by box)."""
     ids = {b: first_id + i for i, b in enumerate(order)}
+    extra = also_after or {}
     return [
         Step(
             ids[b],
             owner[b],
             "extract",
             b,
-            tuple(sorted(ids[s] for s in g.successors(b) if s in ids)),
+            tuple(sorted(ids[s] for s in set(g.successors(b)) | extra.get(b, set()) if s in ids)),
         )
         for b in order
     ]
+
+
+def _schedule_order(scene: Scene, schedule: Schedule, min_gap_m: float) -> dict[int, set[int]]:
+    """For each box, the other agent's box just before it that is too close to share time with.
+
+    The schedule decided who goes first where the separation rule keeps the two
+    apart (the person clears a column while the robot waits for it). Executed
+    greedily, the agent that happens to be free first would take its next box
+    and make the other wait, which the schedule avoided; keeping these pairs in
+    the schedule's order executes its plan, whatever the real durations.
+    """
+    tasks = sorted(schedule.tasks, key=lambda t: (t.start_s, t.box))
+    after: dict[int, set[int]] = {}
+    for i, t in enumerate(tasks):
+        ext = scene.box(t.box).extent_x()
+        for o in reversed(tasks[:i]):
+            if o.agent != t.agent and x_gap_m(ext, scene.box(o.box).extent_x()) < min_gap_m:
+                after[t.box] = {o.box}  # the other's lane runs in order: the last one is enough
+                break
+    return after
 
 
 def _owner(boxes: list[int], robot_s: dict[int, float], person_only: bool) -> dict[int, str]:
@@ -174,10 +202,11 @@ def plan_clear(req: PlanRequest, brg: Brg) -> ExecPlan:
     tasks = sorted(chosen.tasks, key=lambda t: (t.start_s, t.box))
     order = [t.box for t in tasks]
     owner = {t.box: t.agent for t in tasks}
+    crossing = _schedule_order(req.scene, chosen, req.config.schedule.min_gap_m)
     return ExecPlan(
         kind="clear",
         target=None,
-        steps=tuple(_extract_steps(brg.graph, order, owner)),
+        steps=tuple(_extract_steps(brg.graph, order, owner, also_after=crossing)),
         sequence=tuple(clearing.sequence),
         edges=_edges(brg),
         schedule=tuple(t.to_json() for t in tasks),

@@ -182,6 +182,49 @@ def test_a_box_carried_in_front_of_the_shelf_is_not_on_it() -> None:
     assert not [r for r in carried.repairs if r.kind == "kept"]
 
 
+def _nearest(scene: Scene, box_id: int) -> Box:
+    return min(scene.boxes, key=lambda b: math.dist(b.position, SCENE.box(box_id).position))
+
+
+def _shift(rig: Rig, box_id: int, dx: float, dy: float = 0.0, dz: float = 0.0) -> None:
+    assert rig.runtime is not None
+    world = rig.runtime.world
+    body = world.body_of(box_id)
+    (x, y, z), quat = world.client.getBasePositionAndOrientation(body)
+    world.client.resetBasePositionAndOrientation(body, (x + dx, y + dy, z + dz), quat)
+
+
+def test_a_box_partly_hidden_by_a_carried_box_keeps_its_last_pose() -> None:
+    with create_rig(RigConfig(), scene=SCENE) as r:
+        p = _geometric()
+        before = p.perceive(r.camera.read()).scene
+        brown, red = _nearest(before, 1), _nearest(before, 3)
+        _shift(r, 3, -0.70, -0.20, 0.05)  # the red box carried across the brown one's left half
+        frame = r.camera.read()
+        held = frozenset({red.id})
+        seen = p.perceive(frame, previous=before, held=held).scene
+        naive = Perceiver(
+            PerceptionConfig(segmenter=SegmenterConfig(kind="geometric"), partial_hidden_fraction=1)
+        ).perceive(frame, previous=before, held=held)
+    assert seen.box(brown.id).position == brown.position
+    # Without the rule the half that shows puts the centre off by centimetres.
+    assert math.dist(naive.scene.box(brown.id).position, brown.position) > 0.03
+
+
+def test_a_box_that_moved_while_partly_hidden_gets_its_new_pose() -> None:
+    with create_rig(RigConfig(), scene=SCENE) as r:
+        p = _geometric()
+        before = p.perceive(r.camera.read()).scene
+        brown, red = _nearest(before, 1), _nearest(before, 3)
+        _shift(r, 3, -0.70, -0.20, 0.05)
+        _shift(r, 1, -0.05)  # and the brown box slid 5 cm to the left, behind it
+        seen = p.perceive(r.camera.read(), previous=before, held=frozenset({red.id})).scene
+    # Its right edge, in view, moved: not a partial view of the box where it was.
+    now = min(seen.boxes, key=lambda b: math.dist(b.position, brown.position))
+    assert now.position != brown.position
+    assert now.extent_x()[1] < brown.extent_x()[1] - 0.03
+
+
 def test_no_arm_in_view_is_not_pointing(still: tuple[Frame, np.ndarray]) -> None:
     frame, _ = still
     p = _geometric()

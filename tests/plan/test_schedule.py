@@ -2,8 +2,10 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
+import networkx as nx
 import pytest
 
 from hal.clock import SimClock
@@ -20,7 +22,9 @@ from plan.schedule import (
     schedule_fixed,
     x_gap_m,
 )
+from plan.tasks import PlanRequest, make_plan
 from plan.timing import TimingConfig, robot_extract_s
+from sim.generator import generate_scene
 from sim.scene import Box, Scene
 
 
@@ -170,3 +174,26 @@ def _wait(arm: SimArm, clock: SimClock) -> None:
 
 def test_default_arm_config_is_the_one_the_planner_uses() -> None:
     assert TimingConfig().arm == SimArmConfig()
+
+
+@pytest.mark.parametrize("seed", [8, 44])
+def test_steps_too_close_to_share_time_run_in_the_schedules_order(seed: int) -> None:
+    """Executed at any speed, a shared clearing never puts robot and person side by side,
+    and where the schedule let one agent go first, that one goes first."""
+    scene = generate_scene(seed, 10)
+    plan = make_plan(PlanRequest(scene=scene, kind="clear"))
+    g = nx.DiGraph()
+    for s in plan.steps:
+        g.add_node(s.step_id)
+        g.add_edges_from((a, s.step_id) for a in s.after)
+    for lane in ("robot", "human"):  # each agent's steps run one after another
+        ids = [s.step_id for s in plan.steps if s.agent == lane]
+        g.add_edges_from(itertools.pairwise(ids))
+    start = {t["box"]: t["start_s"] for t in plan.schedule}
+    gap = ScheduleConfig().min_gap_m
+    for r in (s for s in plan.steps if s.agent == "robot"):
+        for h in (s for s in plan.steps if s.agent == "human"):
+            if x_gap_m(scene.box(r.box).extent_x(), scene.box(h.box).extent_x()) >= gap:
+                continue
+            first, then = (r, h) if start[r.box] < start[h.box] else (h, r)
+            assert nx.has_path(g, first.step_id, then.step_id), (first, then)
