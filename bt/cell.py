@@ -43,6 +43,9 @@ class CellConfig:
     motion_threshold_m: float = 0.03
     #: A box found more than this from where it was expected means the shelf changed.
     verify_tolerance_m: float = 0.05
+    #: Looks at the shelf after a removal before a difference from the plan counts
+    #: (a box carried across the front can hide part of the shelf for a moment).
+    verify_looks: int = 3
     #: Who may work: "shared", "robot" (robot only) or "human" (person only).
     roles: str = "shared"
     #: What "take this box" means: "extract" (safe sequence) or "assist" (with a hold).
@@ -67,6 +70,8 @@ class CellConfig:
                     f"CellConfig.{name} {getattr(self, name)!r} is unknown "
                     f"(allowed: {', '.join(allowed)})"
                 )
+        if self.verify_looks < 1:
+            raise ConfigError(f"CellConfig.verify_looks must be >= 1, got {self.verify_looks}")
         for name in ("answer_timeout_s", "max_frame_age_s", "monitor_period_s"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"CellConfig.{name} must be > 0")
@@ -103,6 +108,8 @@ class Cell:
         self.busy_boxes: set[int] = set()
         #: Box ids held by the cup or the person's hand (they need no support below).
         self.held_boxes: set[int] = set()
+        #: Box ids the last published look inferred (not seen: their pose is a guess).
+        self.inferred_boxes: set[int] = set()
         #: The box the person holds for the robot (id, where on its face), kept across
         #: replans so that the person is asked to put it away.
         self.person_holding: tuple[int, tuple[float, float, float]] | None = None

@@ -124,6 +124,7 @@ def publish_perception(cell: Cell, look: Look) -> None:
     """Watch the new faces and log the scene (cheap: the job did the work)."""
     frame, perception = look.frame, look.perception
     cell.monitor.watch(look.watch)
+    cell.inferred_boxes = {r.box_id for r in perception.repairs if r.kind == "infer"}
     cell.outbox.put(
         "/perception/scene_json",
         {

@@ -261,17 +261,25 @@ class MotionMonitor:
 
     def regions(self, frame: Frame, scene: Scene) -> WatchRegions:
         """The boxes to watch and their reference depth: those whose face region is one
-        flat face in this frame (a region that mixes depths, as an inferred box's
-        does, cannot tell motion apart). Pure; run it with the perception job."""
+        flat face in this frame at the depth the scene puts the face (a region that
+        mixes depths, as an inferred box's does, cannot tell motion apart, and one
+        hidden by something in front of it shows no face). Pure; run it with the
+        perception job."""
         out: WatchRegions = {}
+        T_cam_shelf = np.linalg.inv(np.asarray(frame.T_shelf_cam, dtype=np.float64))
         for box in scene.boxes:
-            mask = face_mask(frame, box.position, box.size, box.extent_y()[0])
+            front_y = box.extent_y()[0]
+            mask = face_mask(frame, box.position, box.size, front_y)
             vals = frame.depth_m[mask]
             vals = vals[np.isfinite(vals)]
             if vals.size < max(20, 0.3 * mask.sum()):
                 continue
             q25, q50, q75 = np.percentile(vals, [25, 50, 75])
-            if q75 - q25 <= self.threshold_m / 3:
+            # The region must show the face itself, not something passing in front of
+            # it (a carried box): that reference would flag the face once it passes.
+            centre = T_cam_shelf @ np.array([box.position[0], front_y, box.position[2], 1.0])
+            on_face = abs(float(q50) - float(centre[2])) <= self.threshold_m
+            if on_face and q75 - q25 <= self.threshold_m / 3:
                 out[box.id] = (mask, float(q50))
         return out
 

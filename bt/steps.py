@@ -5,8 +5,9 @@ person) under the "execute" placeholder. A step waits until the steps it comes
 after are done and the other agent is working at least ``min_gap_m`` away, then
 runs: the robot through a skill, the person through the HAL's operator (asked,
 then polled). After each removal the shelf is perceived again and compared with
-what the plan expects; when it differs (a box moved, the person took another
-box) the step fails with ``replan`` set, and the mission plans again.
+what the plan expects; when it still differs after ``verify_looks`` looks (a box
+moved, the person took another box) the step fails with ``replan`` set, and the
+mission plans again.
 """
 
 from __future__ import annotations
@@ -38,6 +39,8 @@ class Board:
     removed: set[int] = field(default_factory=set)
     active: dict[str, int] = field(default_factory=dict)  # agent -> box
     holding: dict[str, int] = field(default_factory=dict)  # agent -> box
+    #: Boxes of ``scene`` that perception inferred (not seen): where exactly is a guess.
+    guessed: frozenset[int] = frozenset()
 
 
 class StepBehaviour(CellBehaviour):
@@ -60,6 +63,7 @@ class StepBehaviour(CellBehaviour):
         self.run = PerceptionRun(cell)
         self.t_start = 0.0
         self.last_look: Scene | None = None
+        self.looks = 0
 
     # --- the lifecycle ---------------------------------------------------------
     def initialise(self) -> None:
@@ -94,6 +98,7 @@ class StepBehaviour(CellBehaviour):
             # Ids of the new look follow the last one, without the boxes taken off since.
             last, gone = self.bb.scene, self.board.removed
             self.last_look = last.replace_boxes([b for b in last.boxes if b.id not in gone])
+            self.looks = 1
             self.run.start()
         return self._verify()
 
@@ -153,19 +158,29 @@ class StepBehaviour(CellBehaviour):
         if not self.run.poll(self.last_look):
             self.feedback_message = "checking the shelf"
             return Status.RUNNING
-        self.cell.busy_boxes.discard(self.step.box)
         if self.run.error is not None:
+            self.cell.busy_boxes.discard(self.step.box)
             return self.fail(f"{self.name}: {self.run.error}")
         assert self.run.result is not None
         perception = self.run.result.perception
-        publish_perception(self.cell, self.run.result)
         problem = compare(
             self.board.scene,
             perception.scene,
             removed=self.board.removed,
             busy=set(self.board.active.values()) | set(self.board.holding.values()),
             tolerance_m=self.cell.config.verify_tolerance_m,
+            guessed=self.board.guessed,
         )
+        if problem and self.looks < self.cell.config.verify_looks:
+            # One look can be fooled (a carried box passing in front of the shelf hides
+            # part of it); a change that is real is still there a moment later.
+            self.looks += 1
+            self.feedback_message = f"looking again ({problem})"
+            self.run.start()
+            return Status.RUNNING
+        # The new look's faces are watched from now on; the box is not busy any more.
+        publish_perception(self.cell, self.run.result)
+        self.cell.busy_boxes.discard(self.step.box)
         self.bb.scene = perception.scene
         if problem:
             self.cell.say(f"The shelf is not as I planned ({problem}); I will plan again.")
@@ -175,9 +190,19 @@ class StepBehaviour(CellBehaviour):
 
 
 def compare(
-    planned: Scene, seen: Scene, *, removed: set[int], busy: set[int], tolerance_m: float
+    planned: Scene,
+    seen: Scene,
+    *,
+    removed: set[int],
+    busy: set[int],
+    tolerance_m: float,
+    guessed: set[int] | frozenset[int] = frozenset(),
 ) -> str | None:
-    """How the seen shelf differs from the plan's expectation, or None."""
+    """How the seen shelf differs from the plan's expectation, or None.
+
+    Boxes in ``guessed`` were inferred, not seen: they must be there, but where
+    exactly is not checked.
+    """
     expected = {b.id: b for b in planned.boxes if b.id not in removed}
     seen_ids = set(seen.ids())
     missing = sorted(set(expected) - seen_ids - busy)
@@ -187,7 +212,7 @@ def compare(
     if extra:
         return f"I see a box I did not expect ({', '.join(map(str, extra))})"
     for box_id, b in expected.items():
-        if box_id in busy or box_id not in seen_ids:
+        if box_id in busy | guessed or box_id not in seen_ids:
             continue
         d = sum((p - q) ** 2 for p, q in zip(b.position, seen.box(box_id).position, strict=True))
         if d**0.5 > tolerance_m:
@@ -316,7 +341,7 @@ class BuildExecution(CellBehaviour):
 
     def update(self) -> Status:
         plan: ExecPlan = self.bb.plan
-        board = Board(scene=self.bb.scene)
+        board = Board(scene=self.bb.scene, guessed=frozenset(self.cell.inferred_boxes))
         lanes = []
         for agent, cls in (("robot", RobotStep), ("human", PersonStep)):
             steps = [cls(self.cell, s, board) for s in plan.steps if s.agent == agent]

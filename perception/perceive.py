@@ -39,6 +39,9 @@ from sim.scene import BOUNDS_TOL_M, Box, Scene, Shelf
 
 ROW_TOL_M = 0.03
 MIN_BOX_SIDE_M = 0.04
+#: A new box covering more than this fraction of a last-look box's front (or the
+#: other way round) is that box, wherever its centre came out.
+SAME_PLACE = 0.5
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -208,8 +211,7 @@ class Perceiver:
         final_boxes, repairs = _partly_hidden(
             points, frame, previous, seen=final_boxes, held=held, cfg=cfg
         )
-        by_id = {b.id: b for b in final_boxes}
-        perceived = [replace(p, box=by_id[p.box.id]) for p in perceived]
+        perceived = [replace(p, box=b) for p, b in zip(perceived, final_boxes, strict=True)]
         kept_boxes, hidden_notes = _hidden_boxes(
             points, frame, previous, seen=final_boxes, held=held, cfg=cfg
         )
@@ -222,7 +224,9 @@ class Perceiver:
             repairs += seams
             scene, snapped = repair_scene(scene)
             repairs += snapped
-            scene, inferred = infer_hidden_supports(scene, held=held)
+            scene, inferred = infer_hidden_supports(
+                scene, held=held, previous=previous, match_m=cfg.match_radius_m
+            )
             repairs += inferred
             by_id = {b.id: b for b in scene.boxes}
             perceived = [replace(p, box=by_id[p.box.id]) for p in perceived]
@@ -509,21 +513,28 @@ def _partly_hidden(
     if previous is None:
         return seen, []
     last = {b.id: b for b in previous.boxes}
+    # A partial face can be off by more than the match radius and get a new id: it
+    # may still be the partial view of a box of the last look that nothing matched.
+    unmatched = [p for p in previous.boxes if p.id not in {b.id for b in seen} | held]
     out: list[Box] = []
     notes: list[Repair] = []
     for b in seen:
         p = last.get(b.id)
-        cover = None if p is None or b.id in held else _face_cover(points, frame, p, inset=0.96)
+        if p is None:
+            p = next((q for q in unmatched if _fits_in(b, q, cfg.partial_tolerance_m)), None)
+        cover = None if p is None or p.id in held else _face_cover(points, frame, p, inset=0.96)
         if p is None or cover is None or cover[0] < cfg.partial_hidden_fraction:
             out.append(b)
             continue
         if not _fits_in(b, p, cfg.partial_tolerance_m):
             out.append(b)
             continue
+        if p in unmatched:
+            unmatched.remove(p)
         out.append(p)
         notes.append(
             Repair(
-                b.id,
+                p.id,
                 "kept",
                 (0.0, 0.0, 0.0),
                 f"{cover[0]:.0%} of its face hidden; what shows fits where it was: "
@@ -603,8 +614,13 @@ def _with_z_extent(box: Box, bottom: float, top: float) -> Box:
     )
 
 
+def _shared_front(a: Box, b: Box) -> float:
+    return max(a.front_overlap(b), b.front_overlap(a))
+
+
 def _stable_ids(boxes: list[Box], previous: Scene | None, radius_m: float) -> list[int]:
-    """1..n in order, or the ids of ``previous`` for boxes that match by centre distance."""
+    """1..n in order, or the ids of ``previous`` for boxes that match by centre distance
+    or, failing that, by the front they share."""
     if previous is None or not previous.boxes or not boxes:
         return list(range(1, len(boxes) + 1))
     cost = np.array([[math.dist(b.position, p.position) for p in previous.boxes] for b in boxes])
@@ -613,6 +629,16 @@ def _stable_ids(boxes: list[Box], previous: Scene | None, radius_m: float) -> li
     for r, c in zip(rows, cols, strict=True):
         if cost[r, c] <= radius_m:
             ids[r] = previous.boxes[c].id
+    # A box whose centre is off (seen better now, seen partly, or inferred last time)
+    # is still the box of the last look whose front it covers for the most part.
+    free = [p for p in previous.boxes if p.id not in ids]
+    for r, b in enumerate(boxes):
+        if ids[r] is not None or not free:
+            continue
+        p = max(free, key=lambda q: _shared_front(b, q))
+        if _shared_front(b, p) > SAME_PLACE:
+            ids[r] = p.id
+            free.remove(p)
     nxt = max(previous.ids()) + 1
     out = []
     for i in ids:

@@ -20,6 +20,7 @@ box is inferred in the gap.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, replace
 
 from sim.check import CONTACT_TOL_M, MIN_CONTACT_AREA_M2, footprint_overlap_m2, penetration_depth_m
@@ -61,6 +62,8 @@ def infer_hidden_supports(
     extend_ratio: float = 0.5,
     held: frozenset[int] = frozenset(),
     tol_m: float = CONTACT_TOL_M,
+    previous: Scene | None = None,
+    match_m: float = 0.08,
 ) -> tuple[Scene, list[Repair]]:
     """Fill the gap under every box that rests on nothing with an inferred box.
 
@@ -72,10 +75,15 @@ def infer_hidden_supports(
     bottom, rather than a whole box). Lowest boxes are handled first, so a stack of
     merged boxes is filled from the bottom. Boxes in ``held`` (a cup or a hand holds
     them) are left as they are.
+
+    With ``previous`` (the last look), an inferred box takes the id of a box of it
+    that is not in ``scene`` and stood within ``match_m`` of its centre (the box
+    inferred last time), and a new id follows every id of both scenes.
     """
     boxes = {b.id: b for b in scene.boxes}
     repairs: list[Repair] = []
-    next_id = max(boxes, default=0) + 1
+    before = [b for b in (previous.boxes if previous else ()) if b.id not in boxes]
+    next_id = max([*boxes, *(b.id for b in before)], default=0) + 1
     for box_id in sorted(boxes, key=lambda i: (boxes[i].bottom_z, i)):
         box = boxes[box_id]
         if box_id in held or box.bottom_z <= tol_m:
@@ -113,24 +121,29 @@ def infer_hidden_supports(
             continue
         x0, x1 = box.extent_x()
         y0, y1 = box.extent_y()
-        hidden = Box(
-            id=next_id,
+        centre = (box.position[0], round((y0 + y1) / 2, 6), round(floor + gap / 2, 6))
+        same = [b for b in before if math.dist(b.position, centre) <= match_m]
+        if same:
+            new_id = min(same, key=lambda b: math.dist(b.position, centre)).id
+            before = [b for b in before if b.id != new_id]
+        else:
+            new_id, next_id = next_id, next_id + 1
+        boxes[new_id] = Box(
+            id=new_id,
             size=(round(x1 - x0, 6), round(y1 - y0, 6), round(gap, 6)),
-            position=(box.position[0], round((y0 + y1) / 2, 6), round(floor + gap / 2, 6)),
+            position=centre,
             yaw_deg=0.0,
             color=box.color,
         )
-        boxes[next_id] = hidden
         repairs.append(
             Repair(
-                next_id,
+                new_id,
                 "infer",
                 (0.0, 0.0, gap),
                 f"inferred under box {box.id}, which rests on nothing seen "
                 f"({gap * 100:.0f} cm gap)",
             )
         )
-        next_id += 1
     return scene.replace_boxes(list(boxes.values())), repairs
 
 
