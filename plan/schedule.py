@@ -18,9 +18,13 @@ The scheduler is HEFT-like (heterogeneous earliest finish time): boxes are taken
 in order of rank (a box's mean work plus the longest chain of work it holds
 up), and each goes to the agent that would finish it first, at the earliest
 time the precedence and separation rules allow. Seeded random perturbations of
-the ranks are tried as well, the shortest makespan is kept, and a local search
-then hands single boxes to the other agent while that shortens it. The result
-is deterministic for a seed. The paper's Algorithm 3 allocation is scheduled with
+the ranks are tried as well, and 100 passes more in which one or two random boxes
+go to the robot whatever it costs (finishing each box first never gives the
+slower agent the box it could do while the other works elsewhere), placed
+earliest-time-first so that a box waiting for the robot does not hold up the
+person's next ones; the shortest makespan is kept, and a local search then
+hands single boxes to the other agent while that shortens it. The result is
+deterministic for a seed. The paper's Algorithm 3 allocation is scheduled with
 the same rules for comparison (:func:`schedule_fixed`).
 """
 
@@ -44,11 +48,17 @@ class ScheduleConfig:
 
     min_gap_m: float = 0.15
     passes: int = 200
+    #: Passes more, in each of which up to ``force_max`` random boxes go to the robot,
+    #: fast or not (scheduled earliest-time-first).
+    forced_passes: int = 100
+    force_max: int = 2
     seed: int = 0
 
     def __post_init__(self) -> None:
-        if self.passes < 0:
-            raise ValueError("passes must be >= 0")
+        if self.passes < 0 or self.forced_passes < 0:
+            raise ValueError("passes and forced_passes must be >= 0")
+        if self.force_max < 0:
+            raise ValueError("force_max must be >= 0")
 
 
 @dataclass(frozen=True)
@@ -161,11 +171,12 @@ def _heft(
     *,
     owner: Mapping[int, str] | None = None,
 ) -> Schedule:
-    """Place boxes in ``order``, each with the agent finishing it first (or its ``owner``)."""
+    """Place boxes in ``order``, each with the agent finishing it first (or its ``owner``,
+    for the boxes ``owner`` names)."""
     tl = _Timeline(g, scene, min_gap_m)
     for b in order:
         best: Task | None = None
-        for agent in AGENTS if owner is None else (owner[b],):
+        for agent in (owner[b],) if owner is not None and b in owner else AGENTS:
             d = dur[agent][b]
             if math.isinf(d):
                 continue
@@ -175,6 +186,43 @@ def _heft(
                 best = cand
         assert best is not None
         tl.place(best)
+    return tl.schedule()
+
+
+def _etf(
+    g: nx.DiGraph,
+    scene: Scene,
+    rank: Mapping[int, float],
+    dur: Mapping[str, Mapping[int, float]],
+    min_gap_m: float,
+    *,
+    owner: Mapping[int, str],
+) -> Schedule:
+    """Earliest time first: of the boxes whose dependants are placed, the one that can
+    start soonest goes next (ties by rank), with its ``owner`` or the agent finishing
+    it first. Unlike a fixed order, a box waiting for a slow task of the other agent
+    does not hold up the boxes that could go meanwhile."""
+    tl = _Timeline(g, scene, min_gap_m)
+    waiting = {b: g.out_degree(b) for b in g.nodes}  # dependants not yet placed
+    ready = {b for b, n in waiting.items() if n == 0}
+    while ready:
+        best: Task | None = None
+        for b in sorted(ready, key=lambda b: (-rank[b], b)):
+            for agent in (owner[b],) if b in owner else AGENTS:
+                d = dur[agent][b]
+                if math.isinf(d):
+                    continue
+                start = tl.earliest_start(b, agent, d)
+                cand = Task(b, agent, start, start + d)
+                if best is None or (cand.start_s, cand.end_s) < (best.start_s, best.end_s):
+                    best = cand
+        assert best is not None
+        tl.place(best)
+        ready.discard(best.box)
+        for p in g.predecessors(best.box):
+            waiting[p] -= 1
+            if waiting[p] == 0:
+                ready.add(p)
     return tl.schedule()
 
 
@@ -193,9 +241,19 @@ def schedule_clearing(
     rank = _ranks(g, mean)
     best = _heft(g, scene, _by_rank(g, rank), dur, cfg.min_gap_m)
     rng = np.random.default_rng(cfg.seed)
-    for _ in range(cfg.passes):
+    reachable = [b for b in sorted(g.nodes) if math.isfinite(robot_s[b])]
+    for k in range(cfg.passes + (cfg.forced_passes if reachable else 0)):
         noisy = {b: mean[b] * float(rng.uniform(0.3, 1.7)) for b in sorted(g.nodes)}
-        cand = _heft(g, scene, _by_rank(g, _ranks(g, noisy)), dur, cfg.min_gap_m)
+        # The forced passes hand a few boxes to the robot whatever it costs: finishing
+        # each box first never gives the slower agent a box, even where that box is
+        # the one thing it can do while the other works elsewhere.
+        n = int(rng.integers(1, cfg.force_max + 1)) if k >= cfg.passes else 0
+        if n:
+            picks = rng.choice(reachable, size=min(n, len(reachable)), replace=False)
+            forced = {int(b): "robot" for b in picks}
+            cand = _etf(g, scene, _ranks(g, noisy), dur, cfg.min_gap_m, owner=forced)
+        else:
+            cand = _heft(g, scene, _by_rank(g, _ranks(g, noisy)), dur, cfg.min_gap_m)
         if cand.makespan_s < best.makespan_s - 1e-9:
             best = cand
     return _improve(g, scene, best, dur, min_gap_m=cfg.min_gap_m)

@@ -13,6 +13,7 @@ from hal.sim.arm import SimArm, SimArmConfig
 from hal.sim.kinematics import TOOL_INTO_SHELF
 from hal.types import Pose
 from plan.graph import build_graph
+from plan.pipeline import PlanConfig, measure
 from plan.schedule import (
     Schedule,
     ScheduleConfig,
@@ -23,7 +24,7 @@ from plan.schedule import (
     x_gap_m,
 )
 from plan.tasks import PlanRequest, make_plan
-from plan.timing import TimingConfig, robot_extract_s
+from plan.timing import TimingConfig, robot_extract_s, robot_times
 from sim.generator import generate_scene
 from sim.scene import Box, Scene
 
@@ -197,3 +198,19 @@ def test_steps_too_close_to_share_time_run_in_the_schedules_order(seed: int) -> 
                 continue
             first, then = (r, h) if start[r.box] < start[h.box] else (h, r)
             assert nx.has_path(g, first.step_id, then.step_id), (first, then)
+
+
+def test_the_one_box_the_robot_can_take_while_the_person_works_elsewhere_is_found() -> None:
+    """Seed 19's shelf: one stack the person must clear first; only then can the robot
+    take one box beside it while the person clears the far column. Giving each box to
+    whoever finishes it first never finds that (the person is always faster)."""
+    scene = generate_scene(19, 10)
+    g = measure(scene, PlanConfig().brg).graph
+    robot_s = robot_times(scene, TimingConfig())
+    human_s = dict.fromkeys(robot_s, 4.0)
+    greedy = schedule_clearing(g, scene, robot_s, human_s, ScheduleConfig(forced_passes=0))
+    ours = schedule_clearing(g, scene, robot_s, human_s)
+    assert greedy.makespan_s == pytest.approx(40.0)
+    assert ours.makespan_s < 38.0
+    assert ours.boxes_of("robot")
+    check_rules(ours, {b: tuple(g.predecessors(b)) for b in g.nodes}, scene, 0.15)
