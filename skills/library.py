@@ -174,17 +174,32 @@ def retreat_home_skill(fx: Effectors, cfg: SkillConfig | None = None) -> PhasedS
 
 
 def stow_skill(fx: Effectors, cfg: SkillConfig | None = None) -> PhasedSkill:
-    """After an interruption: put a box still on the cup in the drop zone, then go home."""
+    """After an interruption: put a box still on the cup in the drop zone, then go home.
+
+    An empty cup already at the drop zone (where every extraction ends) stays there:
+    it is out of the shelf and out of the way, and the next extraction starts from
+    there anyway.
+    """
     c = cfg or SkillConfig()
     drop = drop_point(c, c.stow_depth_m)
-    phases = []
     if fx.suction.state().holding:
         phases = [
             MoveLinear("pull out", _out_of_shelf(c.stow_pull_m)),
             MoveLinear("carry", lambda fx: drop),
             Release(),
+            MoveJoint("home", c.home_q_rad),
         ]
-    return PhasedSkill("stow", fx, [*phases, MoveJoint("home", c.home_q_rad)])
+    elif at_drop_zone(fx.arm.state().tcp.position_m, c):
+        phases = []
+    else:
+        phases = [MoveJoint("home", c.home_q_rad)]
+    return PhasedSkill("stow", fx, phases)
+
+
+def at_drop_zone(tcp_m: Position, cfg: SkillConfig, tol_m: float = 0.05) -> bool:
+    """Whether the TCP is where the cup releases boxes (any depth's drop point)."""
+    x, y, z = cfg.drop_zone_m
+    return abs(tcp_m[0] - x) <= tol_m and abs(tcp_m[2] - z) <= tol_m and tcp_m[1] <= y + tol_m
 
 
 def take_away_skill(fx: Effectors, box: BoxTarget, cfg: SkillConfig | None = None) -> PhasedSkill:

@@ -9,7 +9,15 @@ import pytest
 from hal.factory import DeviceSpec, Rig, RigConfig, create_rig
 from sim.generator import generate_scene
 from sim.scene import Scene
-from skills import BoxTarget, Progress, Skill, Status, extract_skill, stabilise_skill
+from skills import (
+    BoxTarget,
+    Progress,
+    Skill,
+    Status,
+    extract_skill,
+    stabilise_skill,
+    stow_skill,
+)
 from skills.base import Effectors
 
 
@@ -46,6 +54,19 @@ def test_extract_skill_takes_the_box_to_the_drop_zone(rig: Rig, scene: Scene) ->
     rig.arm.state()
     assert rig.runtime is not None
     assert [(d.box_id, d.by) for d in rig.runtime.departures] == [(box, "robot")]
+
+
+def test_an_empty_cup_at_the_drop_zone_stows_without_going_home(rig: Rig, scene: Scene) -> None:
+    fx = Effectors(rig.arm, rig.suction)
+    # At home (a fresh cell) an empty cup's stow is the move home.
+    assert [p.name for p in stow_skill(fx).phases] == ["home"]
+    taken = _run(rig, extract_skill(fx, BoxTarget.of(scene.box(_top(scene)))))
+    assert taken.status is Status.SUCCESS
+    at_drop = rig.arm.state().tcp.position_m
+    stow = stow_skill(fx)
+    assert stow.phases == []
+    assert _run(rig, stow).status is Status.SUCCESS
+    assert rig.arm.state().tcp.position_m == pytest.approx(at_drop, abs=1e-3)
 
 
 def test_extract_skill_fails_with_a_reason_when_no_box_is_at_the_face(
