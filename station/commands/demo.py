@@ -256,10 +256,12 @@ def run_eval_demo(args: argparse.Namespace) -> dict[str, Any]:
         }
         if n == "clear":
             pairs = [r for r in rs if r["human_only_s"]]
-            wins = [r for r in pairs if r["makespan_s"] < r["human_only_s"]]
+            # A failed run ended early: its makespan says nothing about speed.
+            done = [r for r in pairs if r["success"]]
+            wins = [r for r in done if r["makespan_s"] < r["human_only_s"]]
             entry["beats_human_only"] = f"{len(wins)}/{len(pairs)}"
-            if pairs:
-                ratios = sorted(r["makespan_s"] / r["human_only_s"] for r in pairs)
+            if done:
+                ratios = sorted(r["makespan_s"] / r["human_only_s"] for r in done)
                 entry["makespan_over_human_only_median"] = round(ratios[len(ratios) // 2], 3)
                 entry["makespan_over_human_only_max"] = round(ratios[-1], 3)
         summary[n] = entry
