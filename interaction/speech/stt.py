@@ -92,6 +92,9 @@ GARBAGE_WORDS = [
     "put",
 ]
 
+#: pocketsphinx's own word insertion penalty (``wip``).
+DEFAULT_WIP = 0.65
+
 #: Phrases of the spoken command vocabulary (the round-trip set uses these forms).
 FIXED_COMMANDS = (
     "stop",
@@ -208,6 +211,10 @@ class SttConfig:
         min_speech_s: less loud audio than this is silence.
         box_ids: the ids in the grammar when no scene is given.
         max_hmm_per_frame: pocketsphinx search bound (``maxhmmpf``); lower is faster.
+        word_insertion_penalty: pocketsphinx ``wip`` (default there 0.65). A grammar
+            path with more words pays more: 1e-3 keeps a short command ("help",
+            "cancel") from being taken for a run of garbage words and "seven" from
+            being heard as "two please" (round trip measured in docs/interaction.md).
     """
 
     backend: Literal["pocketsphinx", "vosk"] = "pocketsphinx"
@@ -216,6 +223,7 @@ class SttConfig:
     min_speech_s: float = 0.15
     box_ids: tuple[int, ...] = field(default_factory=lambda: tuple(range(1, 41)))
     max_hmm_per_frame: int = 3000
+    word_insertion_penalty: float = 1e-3
 
     def __post_init__(self) -> None:
         if self.backend not in ("pocketsphinx", "vosk"):
@@ -226,6 +234,11 @@ class SttConfig:
             raise InteractionConfigError(f"stt.max_audio_s must be > 0, got {self.max_audio_s}")
         if self.min_speech_s < 0:
             raise InteractionConfigError(f"stt.min_speech_s must be >= 0, got {self.min_speech_s}")
+        if not 0 < self.word_insertion_penalty <= 1:
+            raise InteractionConfigError(
+                "stt.word_insertion_penalty must be within (0, 1], "
+                f"got {self.word_insertion_penalty}"
+            )
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -278,12 +291,22 @@ class PocketsphinxStt(_Gate):
         except ImportError as e:
             raise BackendMissing("the pocketsphinx backend needs: pip install pocketsphinx") from e
         # maxhmmpf bounds the search per frame: the garbage loop otherwise makes long
-        # out-of-vocabulary speech take seconds to decode.
-        self._decoder = pocketsphinx.Decoder(
-            lm=None, loglevel="FATAL", maxhmmpf=self.config.max_hmm_per_frame
+        # out-of-vocabulary speech take seconds to decode. The second decoder, with
+        # pocketsphinx's own word insertion penalty, is asked only when the first
+        # reaches no end of the grammar (a first utterance, before the cepstral mean
+        # has adapted, can end that way: "stop" did).
+        self._decoders = [
+            self._decoder_with(pocketsphinx, wip)
+            for wip in dict.fromkeys((self.config.word_insertion_penalty, DEFAULT_WIP))
+        ]
+
+    def _decoder_with(self, pocketsphinx: Any, wip: float) -> Any:
+        d = pocketsphinx.Decoder(
+            lm=None, loglevel="FATAL", maxhmmpf=self.config.max_hmm_per_frame, wip=wip
         )
-        self._decoder.add_jsgf_string("commands", command_jsgf(self.box_ids))
-        self._decoder.activate_search("commands")
+        d.add_jsgf_string("commands", command_jsgf(self.box_ids))
+        d.activate_search("commands")
+        return d
 
     def transcribe(self, samples: npt.NDArray[np.float64], rate: int) -> Transcript:
         """Decode; garbage, silence and too-long audio come back not understood."""
@@ -293,16 +316,19 @@ class PocketsphinxStt(_Gate):
         t0 = time.perf_counter()
         x = add_noise_floor(resample(samples, rate))
         pcm = (np.clip(x, -1, 1) * 32767).astype("<i2")
-        d = self._decoder
-        d.start_utt()
-        # full_utt=False: with True, pocketsphinx 5 finds no final state on whole buffers.
-        for k in range(0, len(pcm), 4096):
-            d.process_raw(pcm[k : k + 4096].tobytes(), False, False)
-        d.end_utt()
-        hyp = d.hyp()
+        text = ""
+        for d in self._decoders:
+            d.start_utt()
+            # full_utt=False: with True, pocketsphinx 5 finds no final state on whole buffers.
+            for k in range(0, len(pcm), 4096):
+                d.process_raw(pcm[k : k + 4096].tobytes(), False, False)
+            d.end_utt()
+            hyp = d.hyp()
+            text = hyp.hypstr.strip() if hyp is not None else ""
+            if text:
+                break
         dt = time.perf_counter() - t0
         dur = len(samples) / rate
-        text = hyp.hypstr.strip() if hyp is not None else ""
         if not text:
             return Transcript(
                 text=None, understood=False, reason="no match", audio_s=dur, decode_s=dt

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from interaction.errors import ModelMissing
+from interaction.errors import InteractionConfigError, ModelMissing
 from interaction.speech.audio import read_wav, write_wav
 from interaction.speech.stt import PocketsphinxStt, SttConfig, VoskStt, command_jsgf
 from interaction.speech.tts import TtsWorker
@@ -37,6 +37,19 @@ def test_round_trip_of_command_phrases(stt: PocketsphinxStt, tmp_path: Path) -> 
             heard.append(stt.transcribe(x, rate).text)
     exact = sum(h == p for h, p in zip(heard, PHRASES, strict=True))
     assert exact >= len(PHRASES) - 1, list(zip(PHRASES, heard, strict=True))
+
+
+def test_stop_is_understood_as_the_first_words_a_fresh_recogniser_hears(tmp_path: Path) -> None:
+    """The strict word insertion penalty found no end of the grammar for a first "stop"
+    (the cepstral mean not yet adapted); the fallback decoder hears it."""
+    with TtsWorker() as tts:
+        x, rate = read_wav(tts.synthesize("stop", tmp_path / "stop.wav"))
+    assert PocketsphinxStt(box_ids=range(1, 13)).transcribe(x, rate).text == "stop"
+
+
+def test_word_insertion_penalty_out_of_range_is_a_config_error() -> None:
+    with pytest.raises(InteractionConfigError, match="word_insertion_penalty"):
+        SttConfig(word_insertion_penalty=0)
 
 
 @pytest.mark.parametrize("kind", ["silence", "noise", "hum", "too long"])
