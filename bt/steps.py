@@ -21,7 +21,7 @@ from bt.base import CellBehaviour
 from bt.cell import Cell
 from bt.mission import PerceptionRun, face_of, publish_perception
 from hal.errors import HalError
-from plan.schedule import x_gap_m
+from plan.schedule import side_by_side
 from plan.tasks import ExecPlan, Step
 from sim.scene import Scene
 from skills import BoxTarget, extract_skill, stabilise_skill
@@ -126,9 +126,8 @@ class StepBehaviour(CellBehaviour):
         other = "human" if self.step.agent == "robot" else "robot"
         box = self.board.active.get(other)
         if box is not None and box in self.board.scene.ids():
-            scene = self.board.scene
-            gap = x_gap_m(scene.box(self.step.box).extent_x(), scene.box(box).extent_x())
-            if gap < self.cell.config.plan.schedule.min_gap_m:
+            scene, gap_m = self.board.scene, self.cell.config.plan.schedule.min_gap_m
+            if side_by_side(scene.box(self.step.box), scene.box(box), gap_m):
                 return f"waiting for room: the {other} works at box {box}"
         return None
 

@@ -551,13 +551,9 @@ def _fits_in(seen: Box, last: Box, tol_m: float) -> bool:
     least one of its edges (something in front cuts a face from a side; a box
     that moved shifts both edges), and the face is at the same depth.
     """
-
-    def z_extent(b: Box) -> tuple[float, float]:
-        return b.position[2] - b.size[2] / 2, b.position[2] + b.size[2] / 2
-
     for (s0, s1), (l0, l1) in (
         (seen.extent_x(), last.extent_x()),
-        (z_extent(seen), z_extent(last)),
+        ((seen.bottom_z, seen.top_z), (last.bottom_z, last.top_z)),
     ):
         inside = s0 >= l0 - tol_m and s1 <= l1 + tol_m
         if not inside or min(abs(s0 - l0), abs(s1 - l1)) > tol_m:

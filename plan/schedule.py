@@ -31,13 +31,13 @@ the same rules for comparison (:func:`schedule_fixed`).
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Iterator, Mapping, Sequence
 from dataclasses import dataclass
 
 import networkx as nx
 import numpy as np
 
-from sim.scene import Scene
+from sim.scene import Box, Scene
 
 AGENTS = ("robot", "human")
 
@@ -100,6 +100,11 @@ def x_gap_m(a: tuple[float, float], b: tuple[float, float]) -> float:
     return max(a[0], b[0]) - min(a[1], b[1])
 
 
+def side_by_side(a: Box, b: Box, min_gap_m: float) -> bool:
+    """Whether working ``a`` and ``b`` at once breaks the separation rule."""
+    return x_gap_m(a.extent_x(), b.extent_x()) < min_gap_m
+
+
 def ideal_parallel_bound_s(robot_s: Mapping[int, float], human_s: Mapping[int, float]) -> float:
     """T*: the work shared perfectly by both, ignoring precedence and separation."""
     total = 0.0
@@ -114,7 +119,7 @@ class _Timeline:
 
     def __init__(self, g: nx.DiGraph, scene: Scene, min_gap_m: float) -> None:
         self.g = g
-        self.extent = {b.id: b.extent_x() for b in scene.boxes}
+        self.box = {b.id: b for b in scene.boxes}
         self.min_gap_m = min_gap_m
         self.tasks: dict[str, list[Task]] = {a: [] for a in AGENTS}
         self.end: dict[int, float] = {}
@@ -128,7 +133,7 @@ class _Timeline:
             moved = False
             for o in other:
                 overlaps = o.start_s < t + duration - 1e-9 and t < o.end_s - 1e-9
-                if overlaps and x_gap_m(self.extent[box], self.extent[o.box]) < self.min_gap_m:
+                if overlaps and side_by_side(self.box[box], self.box[o.box], self.min_gap_m):
                     t, moved = o.end_s, True
         return t
 
@@ -176,17 +181,24 @@ def _heft(
     tl = _Timeline(g, scene, min_gap_m)
     for b in order:
         best: Task | None = None
-        for agent in (owner[b],) if owner is not None and b in owner else AGENTS:
-            d = dur[agent][b]
-            if math.isinf(d):
-                continue
-            start = tl.earliest_start(b, agent, d)
-            cand = Task(b, agent, start, start + d)
+        for cand in _options(tl, b, dur, owner or {}):
             if best is None or cand.end_s < best.end_s - 1e-9:
                 best = cand
         assert best is not None
         tl.place(best)
     return tl.schedule()
+
+
+def _options(
+    tl: _Timeline, box: int, dur: Mapping[str, Mapping[int, float]], owner: Mapping[int, str]
+) -> Iterator[Task]:
+    """The box placed as early as the rules allow, by its owner or else by each agent
+    that can remove it."""
+    for agent in (owner[box],) if box in owner else AGENTS:
+        d = dur[agent][box]
+        if not math.isinf(d):
+            start = tl.earliest_start(box, agent, d)
+            yield Task(box, agent, start, start + d)
 
 
 def _etf(
@@ -198,22 +210,18 @@ def _etf(
     *,
     owner: Mapping[int, str],
 ) -> Schedule:
-    """Earliest time first: of the boxes whose dependants are placed, the one that can
-    start soonest goes next (ties by rank), with its ``owner`` or the agent finishing
-    it first. Unlike a fixed order, a box waiting for a slow task of the other agent
-    does not hold up the boxes that could go meanwhile."""
+    """Earliest time first: of the boxes whose dependants are placed, and the agents
+    that may take them (a box's ``owner``, else both), the pair that can start soonest
+    goes next (then the earlier finish, then rank). Unlike a fixed order, a box
+    waiting for a slow task of the other agent does not hold up the boxes that could
+    go meanwhile."""
     tl = _Timeline(g, scene, min_gap_m)
     waiting = {b: g.out_degree(b) for b in g.nodes}  # dependants not yet placed
     ready = {b for b, n in waiting.items() if n == 0}
     while ready:
         best: Task | None = None
         for b in sorted(ready, key=lambda b: (-rank[b], b)):
-            for agent in (owner[b],) if b in owner else AGENTS:
-                d = dur[agent][b]
-                if math.isinf(d):
-                    continue
-                start = tl.earliest_start(b, agent, d)
-                cand = Task(b, agent, start, start + d)
+            for cand in _options(tl, b, dur, owner):
                 if best is None or (cand.start_s, cand.end_s) < (best.start_s, best.end_s):
                     best = cand
         assert best is not None

@@ -20,7 +20,7 @@ import networkx as nx
 
 from plan.graph import CycleError, PlanError, removal_set, safe_sequence, top_first
 from plan.pipeline import Brg, PlanConfig, measure, plan_clearing
-from plan.schedule import Schedule, ScheduleError, x_gap_m
+from plan.schedule import Schedule, ScheduleError, side_by_side
 from plan.timing import robot_times
 from sim.scene import Scene
 from sim.twin import Twin
@@ -142,9 +142,9 @@ def _schedule_order(scene: Scene, schedule: Schedule, min_gap_m: float) -> dict[
     tasks = sorted(schedule.tasks, key=lambda t: (t.start_s, t.box))
     after: dict[int, set[int]] = {}
     for i, t in enumerate(tasks):
-        ext = scene.box(t.box).extent_x()
+        box = scene.box(t.box)
         for o in reversed(tasks[:i]):
-            if o.agent != t.agent and x_gap_m(ext, scene.box(o.box).extent_x()) < min_gap_m:
+            if o.agent != t.agent and side_by_side(box, scene.box(o.box), min_gap_m):
                 after[t.box] = {o.box}  # the other's lane runs in order: the last one is enough
                 break
     return after
