@@ -221,9 +221,11 @@ def render_sample(  # noqa: PLR0915 - one randomisation recipe, read top to bott
             rgba = _box_color(rng, box.color, config.p_free_color)
             if textures and rng.random() < config.p_texture:
                 tex = textures[int(rng.integers(len(textures)))]
-                world.client.changeVisualShape(body, -1, textureUniqueId=tex, rgbaColor=rgba)
-            else:
-                world.client.changeVisualShape(body, -1, rgbaColor=rgba)
+                world.client.changeVisualShape(
+                    body, -1, shapeIndex=0, textureUniqueId=tex, rgbaColor=rgba
+                )
+            else:  # shape 0 is the box itself; its rim and label are shapes 1...
+                world.client.changeVisualShape(body, -1, shapeIndex=0, rgbaColor=rgba)
             w, h = box.size[0], box.size[2]
             if rng.random() < config.p_extra_label:
                 hw, hh = (

@@ -210,12 +210,15 @@ def _map(twin: Twin, cfg: BrgConfig, extract: bool, todo: list[int]) -> list[tup
     if workers <= 1:
         return [(i, _one(twin, cfg, extract, i)) for i in todo]
     # Forked children inherit the settled PyBullet world (DIRECT mode lives in this
-    # process's memory), so every worker starts from the very same state. Boxes low
-    # down (long collapses) go first and are handed out one at a time, to balance.
+    # process's memory). A fresh child per removal: Bullet's restoreState does not
+    # restore contact caches and sleep states, so a what-if run after another can
+    # differ slightly from one run first; forked per removal, every removal starts
+    # from the very same settled state whatever the scheduling, and a fork costs a
+    # few milliseconds. Boxes low down (long collapses) go first, one at a time.
     longest_first = sorted(todo, key=lambda i: (twin.rest[i][2], i))
     _FORKED["job"] = (twin, cfg, extract)
     try:
-        with multiprocessing.get_context("fork").Pool(workers) as pool:
+        with multiprocessing.get_context("fork").Pool(workers, maxtasksperchild=1) as pool:
             results = list(pool.imap_unordered(_work, longest_first, chunksize=1))
     finally:
         _FORKED.clear()

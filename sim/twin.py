@@ -48,6 +48,11 @@ class TwinConfig:
     moved_speed_tol_mps: float = 0.05
     settle_band_m: float = 0.001
     calm_s: float = 0.25
+    #: A shorter, much stricter window that also decides: every unmoved box varied by
+    #: less than ``quiet_band_m`` over ``quiet_s`` (a tip starting from rest shows
+    #: sooner as a small band in a short window than as a big one in a long window).
+    quiet_s: float = 0.1
+    quiet_band_m: float = 5e-5
     check_every_steps: int = 6
 
     def __post_init__(self) -> None:
@@ -59,6 +64,8 @@ class TwinConfig:
             "moved_speed_tol_mps",
             "settle_band_m",
             "calm_s",
+            "quiet_s",
+            "quiet_band_m",
         ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"TwinConfig.{name} must be > 0, got {getattr(self, name)!r}")
@@ -113,6 +120,10 @@ class Twin:
         return twin
 
     def _save(self) -> None:
+        # Settled means at rest: what is left of the settling (a few mm/s of jitter)
+        # is not carried into every what-if, where it would look like a creep.
+        for i in self.world.box_ids():
+            self.world.client.resetBaseVelocity(self.world.body_of(i), (0, 0, 0), (0, 0, 0))
         self.rest = {i: np.asarray(self.world.pose(i).position_m) for i in self.world.box_ids()}
         self._state = self.world.client.saveState()
         self.contacts = self.box_contacts()
@@ -335,16 +346,19 @@ class Twin:
 
         Decided, checked every few steps: for ``calm_s`` no box newly moved past
         ``threshold_m``; every box that has not moved stayed put over that window (its
-        displacement varied by less than ``settle_band_m`` and is below half the
-        threshold: a wobble is allowed, a creep or a tip is not); and every box that
-        has moved is slow (``moved_speed_tol_mps``), fell off the shelf, or is clear of
-        every unmoved box by more than it can travel before the next check.
+        displacement varied by less than ``settle_band_m``, and at that rate it would
+        not reach the threshold by ``max_s``: a wobble is allowed, a creep or a tip is
+        not, and a box knocked a few millimetres that has come to rest is decided);
+        and every box that has moved is slow (``moved_speed_tol_mps``), fell off the
+        shelf, or is clear of every unmoved box by more than it can travel before the
+        next check. The same holds for the short ``quiet_s`` window with its much
+        smaller ``quiet_band_m``, whichever is met first.
         """
         cfg, world = self.config, self.world
         dt = world.physics.time_step_s
         others = [i for i in world.box_ids() if i not in excluded]
         max_steps = max(1, round(max_s / dt))
-        window = max(1, round(cfg.calm_s / (cfg.check_every_steps * dt)))
+        window = max(1, round(max(cfg.calm_s, cfg.quiet_s) / (cfg.check_every_steps * dt)))
         history: dict[int, deque[float]] = {i: deque(maxlen=window) for i in others}
         steps, last_new_s = 0, 0.0
         moved: set[int] = set()
@@ -356,11 +370,12 @@ class Twin:
             self._onsets(others, onset, steps * dt)
             if full_length:
                 continue
-            decided, now_moved = self._decided(others, threshold_m, n * dt, history)
+            left_s = (max_steps - steps) * dt
+            calm_for, now_moved = self._calm_for(others, threshold_m, n * dt, history, left_s)
             if not now_moved <= moved:
                 moved |= now_moved
                 last_new_s = steps * dt
-            if decided and steps * dt - last_new_s >= cfg.calm_s:
+            if calm_for is not None and steps * dt - last_new_s >= calm_for:
                 break
         disp = {i: self._displacement(i) for i in others}
         return Outcome(disp, steps * dt, steps, onset)
@@ -374,18 +389,24 @@ class Twin:
             if i not in onset and self._displacement(i) > ONSET_M:
                 onset[i] = t_s
 
-    def _decided(
+    def _calm_for(
         self,
         others: list[int],
         threshold_m: float,
         check_dt_s: float,
         history: dict[int, deque[float]],
-    ) -> tuple[bool, set[int]]:
-        c = self.world.client
+        left_s: float,
+    ) -> tuple[float | None, set[int]]:
+        """How long no box may newly move for the outcome to be decided (None: not yet).
+
+        Also returns the boxes that have moved past the threshold.
+        """
+        c, cfg = self.world.client, self.config
         moved: set[int] = set()
         moving: dict[int, float] = {}
         unmoved: list[int] = []
-        decided = True
+        windows = {cfg.calm_s: cfg.settle_band_m, cfg.quiet_s: cfg.quiet_band_m}
+        still = dict.fromkeys(windows, True)
         for i in others:
             body = self.world.body_of(i)
             disp = self._displacement(i)
@@ -398,22 +419,34 @@ class Twin:
                 fell_off = (
                     c.getBasePositionAndOrientation(body)[0][2] < 0.0
                 )  # below the lowest board
-                if speed > self.config.moved_speed_tol_mps and not fell_off:
+                if speed > cfg.moved_speed_tol_mps and not fell_off:
                     moving[i] = speed
                 continue
             unmoved.append(i)
-            full = len(h) == h.maxlen
-            if not full or max(h) - min(h) > self.config.settle_band_m or disp > threshold_m / 2:
-                decided = False
-        if not decided or not moving:
-            return decided, moved
+            for window_s, band_m in windows.items():
+                still[window_s] = still[window_s] and _still(
+                    h, round(window_s / check_dt_s), band_m, threshold_m, left_s / window_s
+                )
+        calm_for = min((w for w, ok in still.items() if ok), default=None)
+        if calm_for is None or not moving:
+            return calm_for, moved
         boxes = {i: c.getAABB(self.world.body_of(i)) for i in [*moving, *unmoved]}
         for i, speed in moving.items():
             reach = 0.02 + speed * 2 * check_dt_s
             for j in unmoved:
                 if _aabb_gap(boxes[i], boxes[j]) < reach:
-                    return False, moved
-        return True, moved
+                    return None, moved
+        return calm_for, moved
+
+
+def _still(h: deque[float], n: int, band_m: float, threshold_m: float, left: float) -> bool:
+    """Over its last ``n`` checks the box's displacement varied by less than ``band_m``
+    and, at that rate for the ``left`` windows still to come, stays below the threshold."""
+    if len(h) < n:
+        return False
+    recent = list(h)[-n:]
+    band = max(recent) - min(recent)
+    return band <= band_m and recent[-1] + band * left < threshold_m
 
 
 def _aabb_gap(

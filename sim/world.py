@@ -14,11 +14,13 @@ from __future__ import annotations
 
 import math
 import threading
+from collections import deque
 from collections.abc import Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
 
 import numpy as np
+import numpy.typing as npt
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
@@ -48,7 +50,7 @@ class PhysicsConfig:
     spinning_friction: float = 0.01
     box_density_kgpm3: float = 150.0
     time_step_s: float = 1.0 / 240.0
-    solver_iterations: int = 100
+    solver_iterations: int = 75
 
     def __post_init__(self) -> None:
         for name in ("gravity_mps2", "box_density_kgpm3", "time_step_s"):
@@ -184,25 +186,37 @@ class ShelfWorld:
         return bodies
 
     def add_box(self, box: Box) -> int:
-        """Add a box as a dynamic body (with a visual label on its front face if any)."""
+        """Add a box as one body (with its rim and label drawn on its front face).
+
+        The rim and label are extra visual shapes of the box's own body: no links,
+        no joints, no mass. (As fixed links of 0.1 g they made tall stacks rock for
+        seconds and cost every simulated step some 10 %.)
+        """
         with self.lock:
             if box.id in self._bodies:
                 raise SceneError(f"box {box.id} is already in the world")
             c = self.client
             half = tuple(v / 2 for v in box.size)
             col = c.createCollisionShape(pybullet.GEOM_BOX, halfExtents=half)
-            vis = c.createVisualShape(
-                pybullet.GEOM_BOX, halfExtents=half, rgbaColor=(*PALETTE_RGB[box.color], 1)
+            shapes = [(half, (0.0, 0.0, 0.0), PALETTE_RGB[box.color]), *_face_plates(box)]
+            vis = c.createVisualShapeArray(
+                shapeTypes=[pybullet.GEOM_BOX] * len(shapes),
+                halfExtents=[h for h, _, _ in shapes],
+                visualFramePositions=[pos for _, pos, _ in shapes],
             )
             mass = self.physics.box_density_kgpm3 * box.size[0] * box.size[1] * box.size[2]
             quat = pybullet.getQuaternionFromEuler((0, 0, math.radians(box.yaw_deg)))
-            links = [self._rim_link(box)] + ([self._label_link(box)] if box.label else [])
-            link_args = _visual_links(links)
             body = int(
                 c.createMultiBody(
-                    mass, col, vis, basePosition=box.position, baseOrientation=quat, **link_args
+                    mass,
+                    col,
+                    vis,
+                    basePosition=box.position,
+                    baseOrientation=quat,
                 )
             )
+            for k, (_, _, rgb) in enumerate(shapes):
+                c.changeVisualShape(body, -1, shapeIndex=k, rgbaColor=(*rgb, 1))
             # Sleeping: a box that has been still for a while costs nothing until
             # something touches it (Bullet's deactivation). wake() undoes it.
             c.changeDynamics(
@@ -215,39 +229,6 @@ class ShelfWorld:
             self._bodies[box.id] = body
             self._boxes[box.id] = box
             return body
-
-    def _rim_link(self, box: Box) -> tuple[int, tuple[float, float, float]]:
-        # The front face's edges, drawn darker: a real box's rounded, worn edges and
-        # the seam between two boxes are visible to a camera; a flat-coloured cuboid's
-        # are not, and two flush boxes of one colour would look like one.
-        w, d, h = box.size
-        r = min(RIM_M, w / 6, h / 6)
-        y = -d / 2 - 0.0003
-        outer = [(-w / 2, h / 2), (w / 2, h / 2), (w / 2, -h / 2), (-w / 2, -h / 2)]
-        inner = [
-            (-w / 2 + r, h / 2 - r),
-            (w / 2 - r, h / 2 - r),
-            (w / 2 - r, -h / 2 + r),
-            (-w / 2 + r, -h / 2 + r),
-        ]
-        verts = [(x, y, z) for x, z in outer + inner]
-        quads = [(0, 1, 5, 4), (1, 2, 6, 5), (2, 3, 7, 6), (3, 0, 4, 7)]
-        tris: list[int] = []
-        for a, b, c, e in quads:
-            tris += [a, b, c, a, c, e, a, c, b, a, e, c]  # both sides
-        rgb = tuple(v * RIM_SHADE for v in PALETTE_RGB[box.color])
-        vis = self.client.createVisualShape(
-            pybullet.GEOM_MESH, vertices=verts, indices=tris, rgbaColor=(*rgb, 1)
-        )
-        return int(vis), (0.0, 0.0, 0.0)
-
-    def _label_link(self, box: Box) -> tuple[int, tuple[float, float, float]]:
-        # A thin visual-only plate on the front face (-y side), no collision shape.
-        lw, lh = min(0.12, box.size[0] * 0.6), min(0.08, box.size[2] * 0.45)
-        vis = self.client.createVisualShape(
-            pybullet.GEOM_BOX, halfExtents=(lw / 2, 0.0005, lh / 2), rgbaColor=(*LABEL_RGB, 1)
-        )
-        return int(vis), (0.0, -box.size[1] / 2 - 0.0006, 0.0)
 
     def remove_box(self, box_id: int) -> None:
         """Delete a box; every other box wakes up (it may have rested on this one)."""
@@ -318,15 +299,6 @@ class ShelfWorld:
         with self.lock:
             return {i: self.pose(i) for i in sorted(self._bodies)}
 
-    def max_speed_mps(self) -> float:
-        """Largest linear speed of any box (rotation counted at 0.1 m lever arm)."""
-        with self.lock:
-            best = 0.0
-            for body in self._bodies.values():
-                lin, ang = self.client.getBaseVelocity(body)
-                best = max(best, float(np.linalg.norm(lin)), 0.1 * float(np.linalg.norm(ang)))
-            return best
-
     # --- stepping ---------------------------------------------------------
     def step(self, n: int = 1) -> None:
         with self.lock:
@@ -337,22 +309,36 @@ class ShelfWorld:
     def settle(
         self, *, max_s: float = 3.0, speed_tol_mps: float = 2e-3, calm_s: float = 0.25
     ) -> float:
-        """Step until every box has been slower than ``speed_tol_mps`` for ``calm_s``.
+        """Step until, over the last ``calm_s``, every box moved slower than ``speed_tol_mps``.
+
+        Judged on displacement over the window (its average speed), not on the
+        instantaneous velocity: resting contacts jitter at a few mm/s while the box
+        stays within a tenth of a millimetre, and a creep still shows as displacement.
 
         Returns:
             The simulated seconds it took (``max_s`` when the stack never calmed).
         """
         with self.lock:
             dt = self.physics.time_step_s
-            calm_steps_needed = max(1, round(calm_s / dt))
-            calm, steps = 0, 0
+            every = max(1, round(calm_s / dt / 10))
+            window: deque[npt.NDArray[np.float64]] = deque(maxlen=10 + 1)
+            band_m = speed_tol_mps * calm_s
+            steps = 0
             while steps * dt < max_s:
-                self.step()
-                steps += 1
-                calm = calm + 1 if self.max_speed_mps() < speed_tol_mps else 0
-                if calm >= calm_steps_needed:
-                    break
+                self.step(every)
+                steps += every
+                window.append(self._positions())
+                if len(window) == window.maxlen:
+                    spread = np.ptp(np.stack(window), axis=0)  # per box and axis
+                    if float(np.linalg.norm(spread, axis=1).max(initial=0.0)) < band_m:
+                        break
             return steps * dt
+
+    def _positions(self) -> npt.NDArray[np.float64]:
+        """Every box's position (m), one row per box, in box-id order."""
+        return np.array(
+            [self.client.getBasePositionAndOrientation(b)[0] for b in self._bodies.values()]
+        ).reshape(-1, 3)
 
     @contextmanager
     def saved(self) -> Iterator[None]:
@@ -402,19 +388,29 @@ def _wrap_yaw(yaw_deg: float) -> float:
     return 0.0 if y == 0.0 else y
 
 
-def _visual_links(links: list[tuple[int, tuple[float, float, float]]]) -> dict[str, list[object]]:
-    """createMultiBody link arguments for visual-only plates (shape id, offset) fixed
-    to the base: no collision shape, negligible mass."""
-    n = len(links)
-    return {
-        "linkMasses": [1e-4] * n,
-        "linkCollisionShapeIndices": [-1] * n,
-        "linkVisualShapeIndices": [vis for vis, _ in links],
-        "linkPositions": [pos for _, pos in links],
-        "linkOrientations": [(0, 0, 0, 1)] * n,
-        "linkInertialFramePositions": [(0, 0, 0)] * n,
-        "linkInertialFrameOrientations": [(0, 0, 0, 1)] * n,
-        "linkParentIndices": [0] * n,
-        "linkJointTypes": [pybullet.JOINT_FIXED] * n,
-        "linkJointAxis": [(0, 0, 1)] * n,
-    }
+Plate = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
+
+
+def _face_plates(box: Box) -> list[Plate]:
+    """Thin visual plates on the front face (-y): (half extents, centre, colour).
+
+    The front face's edges are drawn darker (four strips): a real box's rounded, worn
+    edges and the seam between two boxes are visible to a camera; a flat-coloured
+    cuboid's are not, and two flush boxes of one colour would look like one. A
+    labelled box also gets a white label in the middle.
+    """
+    w, d, h = box.size
+    r = min(RIM_M, w / 6, h / 6)
+    y, t = -d / 2 - 0.0003, 0.0001
+    red, green, blue = PALETTE_RGB[box.color]
+    rim = (red * RIM_SHADE, green * RIM_SHADE, blue * RIM_SHADE)
+    plates: list[Plate] = [
+        ((w / 2, t, r / 2), (0.0, y, h / 2 - r / 2), rim),
+        ((w / 2, t, r / 2), (0.0, y, -h / 2 + r / 2), rim),
+        ((r / 2, t, h / 2 - r), (-w / 2 + r / 2, y, 0.0), rim),
+        ((r / 2, t, h / 2 - r), (w / 2 - r / 2, y, 0.0), rim),
+    ]
+    if box.label:
+        lw, lh = min(0.12, w * 0.6), min(0.08, h * 0.45)
+        plates.append(((lw / 2, 0.0005, lh / 2), (0.0, -d / 2 - 0.0006, 0.0), LABEL_RGB))
+    return plates

@@ -7,7 +7,7 @@ import math
 import pybullet
 import pytest
 
-from sim.brg import BrgConfig, brg_of_twin, compute_brg
+from sim.brg import BrgConfig, _map, brg_of_twin, compute_brg
 from sim.generator import generate_scene
 from sim.scene import Box, Scene
 from sim.twin import Twin, UnstableSceneError
@@ -152,3 +152,25 @@ def test_twin_repairs_small_floating_and_overlap_and_says_so() -> None:
         assert (2, "snap") in kinds
         assert (3, "separate") in kinds or (1, "separate") in kinds
         assert twin.world.pose(2).position_m[2] == pytest.approx(0.3, abs=0.003)
+
+
+def test_a_removal_that_moves_nothing_is_decided_within_the_quiet_window() -> None:
+    # Nothing rests on the right-hand box: once the others are quiet for 0.1 s the
+    # outcome is decided, well before the 0.25 s calm window.
+    with Twin(SIDE_BY_SIDE) as twin:
+        out = twin.remove(3, max_s=2.0)
+    assert out.moved(0.01) == []
+    assert out.sim_s < twin.config.calm_s
+
+
+def test_parallel_removals_do_not_depend_on_which_ran_before() -> None:
+    # Each removal runs in a child forked from the settled twin, so its outcome is
+    # the one a removal run first would give (Bullet's restoreState keeps contact
+    # caches, so a what-if run after another one can differ in the last digits).
+    scene = generate_scene(1, 12)
+    with Twin(scene) as twin:
+        pooled = dict(_map(twin, BrgConfig(), False, twin.world.box_ids()))
+        for box_id in (scene.ids()[0], scene.ids()[-1]):
+            with Twin(scene) as fresh:
+                first = fresh.remove(box_id, max_s=2.0)
+            assert pooled[box_id].displacement_m == first.displacement_m

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import subprocess
 import sys
 
@@ -9,6 +10,7 @@ import pytest
 
 from sim.check import check_settled, check_stable, supports_of
 from sim.generator import PAPER_SIZES, generate_scene
+from sim.world import ShelfWorld
 
 
 @pytest.mark.parametrize(
@@ -57,3 +59,23 @@ def test_stacks_contain_columns_bridges_and_paper_sizes() -> None:
 def test_bad_arguments_raise_value_error(seed: int, n: int) -> None:
     with pytest.raises(ValueError, match="must be"):
         generate_scene(seed, n)
+
+
+def test_boxes_are_single_bodies_and_their_face_plates_are_visual_only() -> None:
+    # The rim and label are visual shapes of the box's own body: no links, so no
+    # masses that change the physics (as links of 0.1 g they made tall stacks rock).
+    scene = generate_scene(2, 20)
+    with ShelfWorld.from_scene(scene) as world:
+        for box in scene.boxes:
+            body = world.body_of(box.id)
+            assert world.client.getNumJoints(body) == 0
+            mass = world.client.getDynamicsInfo(body, -1)[0]
+            assert mass == pytest.approx(150.0 * math.prod(box.size))
+
+
+def test_a_tall_stack_settles_once_it_stops_moving() -> None:
+    # Seed 2's 20-box stack has a tall column whose contacts keep jittering at a few
+    # mm/s; judged on displacement it is settled well before the 2 s limit.
+    scene = generate_scene(2, 20)
+    with ShelfWorld.from_scene(scene) as world:
+        assert world.settle(max_s=2.0) < 2.0
