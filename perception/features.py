@@ -54,6 +54,10 @@ class FeatureConfig:
     catalog: tuple[tuple[float, float, float], ...] = DEFAULT_CATALOG
     catalog_tol_m: float = 0.015
     label_min_fraction: float = 0.03
+    #: A face also grows over pixels of its own colour (Lab distance below this) on its
+    #: plane that no other mask holds, connected to it: a mask cut short on a wide box
+    #: is completed up to the box's darker rim. 0 turns it off.
+    grow_delta_e: float = 8.0
     palette_lab: dict[str, tuple[float, float, float]] = field(
         default_factory=lambda: dict(PALETTE_LAB)
     )
@@ -68,6 +72,8 @@ class FeatureConfig:
             )
         if self.min_face_px < 10:
             raise ConfigError("FeatureConfig.min_face_px must be >= 10")
+        if self.grow_delta_e < 0:
+            raise ConfigError("FeatureConfig.grow_delta_e must be >= 0")
         unknown = set(self.palette_lab) - set(COLORS)
         if unknown:
             raise ConfigError(f"FeatureConfig.palette_lab has unknown colours {sorted(unknown)}")
@@ -160,8 +166,10 @@ def measure_box(  # noqa: PLR0915 - one measurement, read top to bottom
     bb = mask_bbox(mask)
     if bb is None:
         return None
-    y0, y1 = max(0, bb[0] - 4), min(mask.shape[0], bb[1] + 4)
-    x0, x1 = max(0, bb[2] - 4), min(mask.shape[1], bb[3] + 4)
+    # The window: the mask's box and half its size again on every side (room to grow).
+    my, mx = 4 + (bb[1] - bb[0]) // 2, 4 + (bb[3] - bb[2]) // 2
+    y0, y1 = max(0, bb[0] - my), min(mask.shape[0], bb[1] + my)
+    x0, x1 = max(0, bb[2] - mx), min(mask.shape[1], bb[3] + mx)
     m = mask[y0:y1, x0:x1]
     if int(m.sum()) < c.min_face_px:
         return None
@@ -187,10 +195,13 @@ def measure_box(  # noqa: PLR0915 - one measurement, read top to bottom
         for b in shelf.boards[1:]:
             on_plane &= ~((P[..., 2] > b - 0.021) & (P[..., 2] < b + 0.003))
     face = grown & on_plane
-    n, lbl, stats, _ = cv2.connectedComponentsWithStats(face.astype(np.uint8), connectivity=4)
+    if c.grow_delta_e > 0:
+        face |= _same_colour_reach(lab[y0:y1, x0:x1], m, sel, on_plane & (~others | m), c)
+    n, lbl = cv2.connectedComponents(face.astype(np.uint8), connectivity=4)
     if n <= 1:
         return None
-    big = 1 + int(np.argmax(stats[1:, cv2.CC_STAT_AREA]))
+    # The component that holds most of the mask (growing may add unconnected patches).
+    big = 1 + int(np.argmax(np.bincount(lbl[m & (lbl > 0)], minlength=n)[1:]))
     # Depth noise leaves pinholes in the face; the label plate stands 1 mm proud of it.
     face = ndimage.binary_fill_holes(lbl == big)
     if face.sum() < c.min_face_px:
@@ -259,6 +270,22 @@ def measure_box(  # noqa: PLR0915 - one measurement, read top to bottom
         top_depth_m=top_d,
         side_depth_m=side_d,
     )
+
+
+def _same_colour_reach(
+    lab: FloatArray,
+    mask: npt.NDArray[np.bool_],
+    sel: npt.NDArray[np.bool_],
+    allowed: npt.NDArray[np.bool_],
+    c: FeatureConfig,
+) -> npt.NDArray[np.bool_]:
+    """Pixels of the face's own colour, on its plane, reached from the mask through such
+    pixels only: the darker rim around a face stops it, so it never jumps to a neighbour."""
+    own = np.median(lab[sel], axis=0)
+    same = allowed & (np.linalg.norm(lab - own[None, None, :], axis=-1) < c.grow_delta_e)
+    _, lbl = cv2.connectedComponents(same.astype(np.uint8), connectivity=4)
+    keep = np.unique(lbl[mask & same])
+    return np.isin(lbl, keep[keep > 0])
 
 
 def _span(groups: npt.NDArray[np.intp], coord: FloatArray, pitch: float) -> tuple[float, float]:

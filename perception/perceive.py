@@ -72,9 +72,12 @@ class PerceptionConfig:
     #: A face further than this in front of the shelf's front edge (y = 0) is not a box
     #: on the shelf: a box being carried away, or held up in front of the camera.
     max_overhang_m: float = 0.08
-    #: A box that sinks up to this far into the box under it: both faces' masks ran
-    #: over the seam between them; the seam is put halfway (both get shorter).
+    #: A box that sinks up to this far into the box under it, or up to ``seam_fraction``
+    #: of the thinner box's height: the faces' measured extents ran over the seam
+    #: between them; the seam is put halfway (both get shorter). Lifting the upper box
+    #: instead would move it and every box above it by the whole overlap.
     seam_m: float = 0.03
+    seam_fraction: float = 0.5
 
     def __post_init__(self) -> None:
         if self.arm_source not in ("auto", "segmenter", "depth"):
@@ -220,7 +223,7 @@ class Perceiver:
             shelf=shelf, boxes=tuple(sorted(final_boxes + kept_boxes, key=lambda b: b.id))
         )
         if cfg.repair and scene.boxes:
-            scene, seams = _split_seams(scene, cfg.seam_m)
+            scene, seams = _split_seams(scene, cfg.seam_m, cfg.seam_fraction)
             repairs += seams
             scene, snapped = repair_scene(scene)
             repairs += snapped
@@ -561,7 +564,9 @@ def _fits_in(seen: Box, last: Box, tol_m: float) -> bool:
     return abs(seen.extent_y()[0] - last.extent_y()[0]) <= tol_m
 
 
-def _split_seams(scene: Scene, seam_m: float) -> tuple[Scene, list[Repair]]:
+def _split_seams(
+    scene: Scene, seam_m: float, seam_fraction: float = 0.0
+) -> tuple[Scene, list[Repair]]:
     """Put the seam between a box and the box it sinks into halfway, bottom-up.
 
     A face's measured extent runs over its edges by about a pixel and a rim; two
@@ -578,7 +583,9 @@ def _split_seams(scene: Scene, seam_m: float) -> tuple[Scene, list[Repair]]:
             b
             for b in boxes.values()
             if b.id != box_id
-            and 0 < b.top_z - top.bottom_z <= seam_m
+            and 0
+            < b.top_z - top.bottom_z
+            <= max(seam_m, seam_fraction * min(top.size[2], b.size[2]))
             and b.bottom_z < top.bottom_z
             and min(x1, b.extent_x()[1]) - max(x0, b.extent_x()[0]) > 0.3 * (x1 - x0)
             and min(y1, b.extent_y()[1]) - max(y0, b.extent_y()[0]) > 0

@@ -161,6 +161,8 @@ class Result:
     work: list[dict[str, Any]] = field(default_factory=list)
     robot_only_s: float | None = None
     human_only_s: float | None = None
+    #: Why a comparison run (robot alone, person alone) has no time: it did not succeed.
+    comparison_failed: dict[str, str] = field(default_factory=dict)
     log: str | None = None
 
     def to_json(self) -> dict[str, Any]:
@@ -174,6 +176,7 @@ class Result:
             "makespan_s": round(self.makespan_s, 2),
             "robot_only_s": None if self.robot_only_s is None else round(self.robot_only_s, 2),
             "human_only_s": None if self.human_only_s is None else round(self.human_only_s, 2),
+            "comparison_failed": self.comparison_failed,
             "ticks": self.ticks,
             "tick_p99_ms": round(self.tick_p99_ms, 2),
             "tick_p50_ms": round(self.tick_p50_ms, 2),
@@ -303,6 +306,12 @@ def run_demo(
     sc = make_scenario(name, seed, boxes=boxes)
     result = run_scenario(sc, perceiver=perceiver, log=log, live=live)
     if name == "clear" and compare:
-        result.robot_only_s = run_scenario(sc, perceiver=perceiver, roles="robot").makespan_s
-        result.human_only_s = run_scenario(sc, perceiver=perceiver, roles="human").makespan_s
+        # A comparison run that failed ended early: its time is not the time to clear
+        # the shelf alone (the person alone cannot hold a box while taking another).
+        for roles in ("robot", "human"):
+            alone = run_scenario(sc, perceiver=perceiver, roles=roles)
+            if alone.success:
+                setattr(result, f"{roles}_only_s", alone.makespan_s)
+            else:
+                result.comparison_failed[roles] = alone.reason or "did not succeed"
     return result

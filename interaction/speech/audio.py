@@ -99,6 +99,30 @@ def add_noise_floor(
     return out
 
 
+def median_f0(
+    x: npt.NDArray[np.float64], rate: int = TARGET_RATE_HZ, fmin: float = 60.0, fmax: float = 400.0
+) -> float:
+    """Median pitch (Hz) of the voiced 40 ms frames (normalised autocorrelation); 0 if none.
+
+    Chooses the pitch group of the speech-to-text adaptation (low: most men, high: most
+    women and children), so it only has to be right about which side of ~145 Hz a voice is.
+    """
+    n = int(0.04 * rate)
+    hop = n // 2
+    lo, hi = int(rate / fmax), int(rate / fmin)
+    f0s = []
+    for s in range(0, len(x) - n, hop):
+        fr = x[s : s + n] - x[s : s + n].mean()
+        if float(fr @ fr) < 1e-6 * n:  # quieter than about -60 dBFS: not voiced
+            continue
+        ac = np.correlate(fr, fr, "full")[n - 1 :]
+        ac = ac / (ac[0] + 1e-12)
+        k = lo + int(np.argmax(ac[lo:hi]))
+        if ac[k] > 0.5:
+            f0s.append(rate / k)
+    return float(np.median(f0s)) if f0s else 0.0
+
+
 def speech_seconds(x: npt.NDArray[np.float64], rate: int) -> float:
     """Seconds of 25 ms frames louder than :data:`SPEECH_DBFS`."""
     frame = max(1, int(0.025 * rate))

@@ -23,6 +23,7 @@ from interaction.errors import BackendMissing, InteractionConfigError, ModelMiss
 from interaction.speech.audio import (
     TARGET_RATE_HZ,
     add_noise_floor,
+    median_f0,
     read_wav,
     resample,
     speech_seconds,
@@ -94,6 +95,20 @@ GARBAGE_WORDS = [
 
 #: pocketsphinx's own word insertion penalty (``wip``).
 DEFAULT_WIP = 0.65
+
+_ADAPT_DIR = Path(__file__).with_name("adapt")
+#: Pitch-group acoustic adaptation: a voice whose median pitch is below
+#: :data:`PITCH_SPLIT_HZ` is decoded with the "low" settings, else with the "high" ones.
+#: Each group has a vocal-tract-length warp (``inverse_linear``; the maximum-likelihood
+#: warp of its enrolment speech) and a global MLLR mean transform estimated at that
+#: warp (sphinxtrain ``bw`` + ``mllr_solve``, 50 phonetically balanced sentences x 8
+#: espeak-ng voices per group, none of them a voice of ``eval speech``; see
+#: ``adapt/README``).
+PITCH_SPLIT_HZ = 145.0
+PITCH_GROUPS: dict[str, dict[str, str]] = {
+    "low": {"warp_params": "1.1", "mllr": "mllr_low_pitch.txt"},
+    "high": {"warp_params": "1.2", "mllr": "mllr_high_pitch.txt"},
+}
 
 #: Phrases of the spoken command vocabulary (the round-trip set uses these forms).
 FIXED_COMMANDS = (
@@ -215,6 +230,8 @@ class SttConfig:
             path with more words pays more: 1e-3 keeps a short command ("help",
             "cancel") from being taken for a run of garbage words and "seven" from
             being heard as "two please" (round trip measured in docs/interaction.md).
+        adaptation: "pitch" (default) decodes with the pitch group's warp and MLLR
+            transform (:data:`PITCH_GROUPS`); "none" with the plain en-us model.
     """
 
     backend: Literal["pocketsphinx", "vosk"] = "pocketsphinx"
@@ -224,6 +241,7 @@ class SttConfig:
     box_ids: tuple[int, ...] = field(default_factory=lambda: tuple(range(1, 41)))
     max_hmm_per_frame: int = 3000
     word_insertion_penalty: float = 1e-3
+    adaptation: Literal["pitch", "none"] = "pitch"
 
     def __post_init__(self) -> None:
         if self.backend not in ("pocketsphinx", "vosk"):
@@ -234,6 +252,10 @@ class SttConfig:
             raise InteractionConfigError(f"stt.max_audio_s must be > 0, got {self.max_audio_s}")
         if self.min_speech_s < 0:
             raise InteractionConfigError(f"stt.min_speech_s must be >= 0, got {self.min_speech_s}")
+        if self.adaptation not in ("pitch", "none"):
+            raise InteractionConfigError(
+                f"stt.adaptation must be 'pitch' or 'none', got {self.adaptation!r}"
+            )
         if not 0 < self.word_insertion_penalty <= 1:
             raise InteractionConfigError(
                 "stt.word_insertion_penalty must be within (0, 1], "
@@ -294,19 +316,37 @@ class PocketsphinxStt(_Gate):
         # out-of-vocabulary speech take seconds to decode. The second decoder, with
         # pocketsphinx's own word insertion penalty, is asked only when the first
         # reaches no end of the grammar (a first utterance, before the cepstral mean
-        # has adapted, can end that way: "stop" did).
-        self._decoders = [
-            self._decoder_with(pocketsphinx, wip)
-            for wip in dict.fromkeys((self.config.word_insertion_penalty, DEFAULT_WIP))
-        ]
+        # has adapted, can end that way: "stop" did). One such pair per pitch group.
+        groups = PITCH_GROUPS if self.config.adaptation == "pitch" else {"none": {}}
+        wips = tuple(dict.fromkeys((self.config.word_insertion_penalty, DEFAULT_WIP)))
+        self._decoders = {
+            g: [self._decoder_with(pocketsphinx, wip, adapt) for wip in wips]
+            for g, adapt in groups.items()
+        }
 
-    def _decoder_with(self, pocketsphinx: Any, wip: float) -> Any:
+    def _decoder_with(self, pocketsphinx: Any, wip: float, adapt: dict[str, str]) -> Any:
+        extra: dict[str, str] = {}
+        if adapt:
+            extra = {
+                "warp_type": "inverse_linear",
+                "warp_params": adapt["warp_params"],
+                "mllr": str(_ADAPT_DIR / adapt["mllr"]),
+            }
         d = pocketsphinx.Decoder(
-            lm=None, loglevel="FATAL", maxhmmpf=self.config.max_hmm_per_frame, wip=wip
+            lm=None, loglevel="FATAL", maxhmmpf=self.config.max_hmm_per_frame, wip=wip, **extra
         )
         d.add_jsgf_string("commands", command_jsgf(self.box_ids))
         d.activate_search("commands")
         return d
+
+    def pitch_group(self, samples: npt.NDArray[np.float64], rate: int) -> str:
+        """The adaptation group a recording is decoded with ("low", "high" or "none")."""
+        return self._group(resample(samples, rate))
+
+    def _group(self, x: npt.NDArray[np.float64]) -> str:
+        if self.config.adaptation != "pitch":
+            return "none"
+        return "high" if median_f0(x, TARGET_RATE_HZ) >= PITCH_SPLIT_HZ else "low"
 
     def transcribe(self, samples: npt.NDArray[np.float64], rate: int) -> Transcript:
         """Decode; garbage, silence and too-long audio come back not understood."""
@@ -317,7 +357,7 @@ class PocketsphinxStt(_Gate):
         x = add_noise_floor(resample(samples, rate))
         pcm = (np.clip(x, -1, 1) * 32767).astype("<i2")
         text = ""
-        for d in self._decoders:
+        for d in self._decoders[self._group(x)]:
             d.start_utt()
             # full_utt=False: with True, pocketsphinx 5 finds no final state on whole buffers.
             for k in range(0, len(pcm), 4096):
@@ -325,8 +365,11 @@ class PocketsphinxStt(_Gate):
             d.end_utt()
             hyp = d.hyp()
             text = hyp.hypstr.strip() if hyp is not None else ""
-            if text:
+            # With no final state reached, pocketsphinx returns the best partial path
+            # ("please what", "the one on the"): only a sentence of the grammar counts.
+            if text and d.get_fsg("commands").accept(text):
                 break
+            text = ""
         dt = time.perf_counter() - t0
         dur = len(samples) / rate
         if not text:

@@ -157,11 +157,16 @@ def _print_result(r: dict[str, Any]) -> None:
         f"person {r['boxes']['human']}; {r['questions_asked']} questions; "
         f"{r['makespan_s']:.1f} s from request to done"
     )
-    if r["robot_only_s"] is not None:
-        print(
-            f"  same shelf: robot alone {r['robot_only_s']:.1f} s, "
-            f"person alone {r['human_only_s']:.1f} s"
-        )
+    alone = {"robot": r["robot_only_s"], "person": r["human_only_s"]}
+    failed = r.get("comparison_failed", {})
+    if any(v is not None for v in alone.values()) or failed:
+        parts = []
+        for who, key in (("robot", "robot"), ("person", "human")):
+            t = alone[who]
+            parts.append(f"{who} alone " + (f"{t:.1f} s" if t is not None else "failed"))
+            if key in failed:
+                parts[-1] += f" ({failed[key]})"
+        print("  same shelf: " + ", ".join(parts))
     print(f"  {r['ticks']} ticks at 10 Hz, p99 tick {r['tick_p99_ms']:.1f} ms")
     if r.get("log"):
         print(f"  log: {r['log']}")
@@ -260,6 +265,11 @@ def run_eval_demo(args: argparse.Namespace) -> dict[str, Any]:
             done = [r for r in pairs if r["success"]]
             wins = [r for r in done if r["makespan_s"] < r["human_only_s"]]
             entry["beats_human_only"] = f"{len(wins)}/{len(pairs)}"
+            # Seeds the person alone could not clear (e.g. two boxes that hold each
+            # other up need a hand): not in the ratio, listed.
+            entry["person_alone_failed"] = [
+                r["seed"] for r in rs if "human" in r.get("comparison_failed", {})
+            ]
             if done:
                 ratios = sorted(r["makespan_s"] / r["human_only_s"] for r in done)
                 entry["makespan_over_human_only_median"] = round(ratios[len(ratios) // 2], 3)

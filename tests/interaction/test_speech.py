@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from interaction.errors import InteractionConfigError, ModelMissing
-from interaction.speech.audio import read_wav, write_wav
+from interaction.speech.audio import median_f0, read_wav, write_wav
 from interaction.speech.stt import PocketsphinxStt, SttConfig, VoskStt, command_jsgf
-from interaction.speech.tts import TtsWorker
+from interaction.speech.tts import TtsConfig, TtsWorker
 
 PHRASES = [
     "take box three",
@@ -120,3 +120,36 @@ def test_the_noise_floor_stays_below_the_speech_gate() -> None:
     from interaction.speech.audio import add_noise_floor, speech_seconds
 
     assert speech_seconds(add_noise_floor(np.zeros(32000)), 16000) == 0.0
+
+
+@pytest.mark.parametrize("f0_hz", [100.0, 130.0, 200.0, 260.0])
+def test_median_pitch_of_a_voiced_tone(f0_hz: float) -> None:
+    t = np.arange(int(1.0 * 16000)) / 16000
+    # A buzz with harmonics, like a voice, not a pure sine.
+    x = sum(0.2 / k * np.sin(2 * np.pi * k * f0_hz * t) for k in range(1, 6))
+    assert median_f0(np.asarray(x), 16000) == pytest.approx(f0_hz, rel=0.03)
+
+
+def test_silence_has_no_pitch() -> None:
+    assert median_f0(np.zeros(16000), 16000) == 0.0
+
+
+def test_a_high_voice_is_decoded_with_the_high_pitch_adaptation(tmp_path: Path) -> None:
+    with TtsWorker(TtsConfig(voice="gmw/en-us+f3", rate_wpm=170)) as tts:
+        x, rate = read_wav(tts.synthesize("clear the shelf", tmp_path / "high.wav"))
+    with TtsWorker(TtsConfig(voice="gmw/en-us", rate_wpm=150)) as tts:
+        y, rate_y = read_wav(tts.synthesize("clear the shelf", tmp_path / "low.wav"))
+    stt = PocketsphinxStt(box_ids=range(1, 13))
+    assert stt.pitch_group(x, rate) == "high"
+    assert stt.pitch_group(y, rate_y) == "low"
+    assert stt.transcribe(x, rate).text == "clear the shelf"
+
+
+def test_without_adaptation_the_plain_model_decodes() -> None:
+    stt = PocketsphinxStt(SttConfig(adaptation="none"), box_ids=range(1, 13))
+    assert stt.pitch_group(np.zeros(16000), 16000) == "none"
+
+
+def test_unknown_adaptation_is_a_config_error() -> None:
+    with pytest.raises(InteractionConfigError, match=r"stt\.adaptation"):
+        SttConfig(adaptation="vtln")  # type: ignore[arg-type]
