@@ -166,8 +166,8 @@ def measure_box(  # noqa: PLR0915 - one measurement, read top to bottom
     bb = mask_bbox(mask)
     if bb is None:
         return None
-    # The window: the mask's box and half its size again on every side (room to grow).
-    my, mx = 4 + (bb[1] - bb[0]) // 2, 4 + (bb[3] - bb[2]) // 2
+    # The window: the mask's box, and half its width again at each side (room to grow).
+    my, mx = 4, 4 + (bb[3] - bb[2]) // 2
     y0, y1 = max(0, bb[0] - my), min(mask.shape[0], bb[1] + my)
     x0, x1 = max(0, bb[2] - mx), min(mask.shape[1], bb[3] + mx)
     m = mask[y0:y1, x0:x1]
@@ -200,8 +200,12 @@ def measure_box(  # noqa: PLR0915 - one measurement, read top to bottom
     n, lbl = cv2.connectedComponents(face.astype(np.uint8), connectivity=4)
     if n <= 1:
         return None
-    # The component that holds most of the mask (growing may add unconnected patches).
-    big = 1 + int(np.argmax(np.bincount(lbl[m & (lbl > 0)], minlength=n)[1:]))
+    # The component that holds most of the mask (growing may add unconnected patches);
+    # the largest when none holds any of it.
+    counts = np.bincount(lbl[m & (lbl > 0)], minlength=n)[1:]
+    if not counts.any():
+        counts = np.bincount(lbl[lbl > 0], minlength=n)[1:]
+    big = 1 + int(np.argmax(counts))
     # Depth noise leaves pinholes in the face; the label plate stands 1 mm proud of it.
     face = ndimage.binary_fill_holes(lbl == big)
     if face.sum() < c.min_face_px:
@@ -220,14 +224,12 @@ def measure_box(  # noqa: PLR0915 - one measurement, read top to bottom
     pitch = float(np.median(t)) / frame.intrinsics.fx
     width, s_mid = _span(fv, s, pitch)
     height, z_mid = _span(fu, z, pitch)
-    y_face_mid = a * 0.0 + cc  # plane at x = 0; the centre point is rebuilt below
-    del y_face_mid
     # Face centre: on the plane at along-coordinate s_mid and height z_mid.
     base = np.array([0.0, cc, 0.0])  # a point of the plane (x = 0)
     face_centre = base + along * (s_mid - float(base @ along)) + np.array([0.0, 0.0, z_mid])
     top_z, bottom_z = z_mid + height / 2, z_mid - height / 2
     # Visible top face (boxes below the camera) and side faces.
-    ring = cv2.dilate(m.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
+    ring = cv2.dilate(face.astype(np.uint8), np.ones((7, 7), np.uint8)) > 0
     ring &= ~others | m
     ring &= valid & ~face
     rp = P[ring]
@@ -279,13 +281,22 @@ def _same_colour_reach(
     allowed: npt.NDArray[np.bool_],
     c: FeatureConfig,
 ) -> npt.NDArray[np.bool_]:
-    """Pixels of the face's own colour, on its plane, reached from the mask through such
-    pixels only: the darker rim around a face stops it, so it never jumps to a neighbour."""
-    own = np.median(lab[sel], axis=0)
-    same = allowed & (np.linalg.norm(lab - own[None, None, :], axis=-1) < c.grow_delta_e)
-    _, lbl = cv2.connectedComponents(same.astype(np.uint8), connectivity=4)
-    keep = np.unique(lbl[mask & same])
-    return np.isin(lbl, keep[keep > 0])
+    """Pixels of the face's own colour, on its plane, that continue one of the mask's rows
+    through such pixels only. Along rows only: the masks that end short are those of wide
+    boxes, cut at a side; the darker rim at the face's side stops the run, and a run can
+    never climb onto the box above or below (whose face may share the colour and, seen at
+    the seam, the plane)."""
+    px = lab[sel]
+    own = np.median(px[:: max(1, len(px) // 2000)], axis=0)  # a sample is enough
+    same = allowed.copy()
+    where = np.nonzero(allowed)
+    same[where] = ((lab[where] - own[None, :]) ** 2).sum(axis=1) < c.grow_delta_e**2
+    runs, n = ndimage.label(same, structure=np.array([[0, 0, 0], [1, 1, 1], [0, 0, 0]]))
+    keep = np.zeros(n + 1, dtype=bool)
+    keep[runs[mask & same]] = True
+    keep[0] = False
+    out: npt.NDArray[np.bool_] = keep[runs]
+    return out
 
 
 def _span(groups: npt.NDArray[np.intp], coord: FloatArray, pitch: float) -> tuple[float, float]:

@@ -80,6 +80,10 @@ class PerceptionConfig:
     seam_fraction: float = 0.5
 
     def __post_init__(self) -> None:
+        if not 0 <= self.seam_fraction < 1:
+            raise ConfigError(
+                f"PerceptionConfig.seam_fraction must be within [0, 1), got {self.seam_fraction}"
+            )
         if self.arm_source not in ("auto", "segmenter", "depth"):
             raise ConfigError(
                 f"PerceptionConfig.arm_source {self.arm_source!r} is unknown "

@@ -52,7 +52,7 @@ def main() -> None:
 
 def _model_copy(dest: Path) -> Path:
     """The wheel's en-us model plus what bw needs and the wheel lacks (text mdef, mixw)."""
-    src = Path(pocketsphinx.get_model_path())
+    src = Path(pocketsphinx.get_model_path()) / "en-us"  # en-us/ and the dictionary
     if not dest.exists():
         shutil.copytree(src / "en-us", dest)
         shutil.copy(src / "cmudict-en-us.dict", dest / "dict")

@@ -71,6 +71,8 @@ class TwinConfig:
                 raise ValueError(f"TwinConfig.{name} must be > 0, got {getattr(self, name)!r}")
         if self.check_every_steps < 1:
             raise ValueError("TwinConfig.check_every_steps must be >= 1")
+        if not self.quiet_s < self.calm_s:
+            raise ValueError("TwinConfig.quiet_s must be shorter than calm_s")
 
 
 @dataclass(frozen=True)
@@ -358,7 +360,8 @@ class Twin:
         dt = world.physics.time_step_s
         others = [i for i in world.box_ids() if i not in excluded]
         max_steps = max(1, round(max_s / dt))
-        window = max(1, round(max(cfg.calm_s, cfg.quiet_s) / (cfg.check_every_steps * dt)))
+        # n checks span n - 1 intervals: a window of w seconds needs w / check + 1 samples.
+        window = 1 + max(1, round(cfg.calm_s / (cfg.check_every_steps * dt)))
         history: dict[int, deque[float]] = {i: deque(maxlen=window) for i in others}
         steps, last_new_s = 0, 0.0
         moved: set[int] = set()
@@ -405,8 +408,8 @@ class Twin:
         moved: set[int] = set()
         moving: dict[int, float] = {}
         unmoved: list[int] = []
-        windows = {cfg.calm_s: cfg.settle_band_m, cfg.quiet_s: cfg.quiet_band_m}
-        still = dict.fromkeys(windows, True)
+        windows = ((cfg.calm_s, cfg.settle_band_m), (cfg.quiet_s, cfg.quiet_band_m))
+        still = {window_s: True for window_s, _ in windows}
         for i in others:
             body = self.world.body_of(i)
             disp = self._displacement(i)
@@ -423,9 +426,10 @@ class Twin:
                     moving[i] = speed
                 continue
             unmoved.append(i)
-            for window_s, band_m in windows.items():
+            for window_s, band_m in windows:
+                n = 1 + round(window_s / check_dt_s)
                 still[window_s] = still[window_s] and _still(
-                    h, round(window_s / check_dt_s), band_m, threshold_m, left_s / window_s
+                    h, n, band_m, threshold_m, left_s / window_s
                 )
         calm_for = min((w for w, ok in still.items() if ok), default=None)
         if calm_for is None or not moving:
@@ -440,8 +444,9 @@ class Twin:
 
 
 def _still(h: deque[float], n: int, band_m: float, threshold_m: float, left: float) -> bool:
-    """Over its last ``n`` checks the box's displacement varied by less than ``band_m``
-    and, at that rate for the ``left`` windows still to come, stays below the threshold."""
+    """Over its last ``n`` checks (one window) the box's displacement varied by less than
+    ``band_m`` and, at that rate for the ``left`` windows still to come, stays below the
+    threshold."""
     if len(h) < n:
         return False
     recent = list(h)[-n:]

@@ -111,7 +111,7 @@ def median_f0(
     hop = n // 2
     lo, hi = int(rate / fmax), int(rate / fmin)
     f0s = []
-    for s in range(0, len(x) - n, hop):
+    for s in range(0, len(x) - n + 1, hop):
         fr = x[s : s + n] - x[s : s + n].mean()
         if float(fr @ fr) < 1e-6 * n:  # quieter than about -60 dBFS: not voiced
             continue

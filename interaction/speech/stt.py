@@ -341,7 +341,7 @@ class PocketsphinxStt(_Gate):
 
     def pitch_group(self, samples: npt.NDArray[np.float64], rate: int) -> str:
         """The adaptation group a recording is decoded with ("low", "high" or "none")."""
-        return self._group(resample(samples, rate))
+        return self._group(add_noise_floor(resample(samples, rate)))  # as transcribe does
 
     def _group(self, x: npt.NDArray[np.float64]) -> str:
         if self.config.adaptation != "pitch":

@@ -284,6 +284,9 @@ def run_eval_demo(args: argparse.Namespace) -> dict[str, Any]:
             if "beats_human_only" in e:
                 ratio = e.get("makespan_over_human_only_median")
                 line += f"; beats human-only on {e['beats_human_only']} (median ratio {ratio})"
+                if e["person_alone_failed"]:
+                    seeds = ", ".join(str(s) for s in e["person_alone_failed"])
+                    line += f"; the person alone could not clear seeds {seeds}"
             print(line)
             for f in e["failed"]:
                 print(f"  seed {f['seed']}: {f['reason']}")

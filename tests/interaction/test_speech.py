@@ -145,9 +145,12 @@ def test_a_high_voice_is_decoded_with_the_high_pitch_adaptation(tmp_path: Path) 
     assert stt.transcribe(x, rate).text == "clear the shelf"
 
 
-def test_without_adaptation_the_plain_model_decodes() -> None:
+def test_without_adaptation_the_plain_model_decodes(tmp_path: Path) -> None:
     stt = PocketsphinxStt(SttConfig(adaptation="none"), box_ids=range(1, 13))
-    assert stt.pitch_group(np.zeros(16000), 16000) == "none"
+    with TtsWorker() as tts:
+        x, rate = read_wav(tts.synthesize("clear the shelf", tmp_path / "plain.wav"))
+    assert stt.pitch_group(x, rate) == "none"
+    assert stt.transcribe(x, rate).text == "clear the shelf"
 
 
 def test_unknown_adaptation_is_a_config_error() -> None:

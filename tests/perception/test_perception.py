@@ -17,7 +17,7 @@ from hal.types import Frame
 from perception.dataset import yolo_label_lines
 from perception.errors import FrameError, PerceptionError, WeightsCorruptError, WeightsMissingError
 from perception.evaluate import ap_records, mask_ap
-from perception.perceive import Perceiver, PerceptionConfig
+from perception.perceive import Perceiver, PerceptionConfig, _split_seams
 from perception.segment import Detection, GeometricSegmenter, SegmenterConfig, load_yolo
 from sim.scene import Box, Scene
 
@@ -304,3 +304,60 @@ def test_yolo_labels_are_normalised_polygons(still: tuple[Frame, np.ndarray]) ->
         assert len(values) % 2 == 0
         assert len(values) >= 6
         assert all(0.0 <= v <= 1.0 for v in values)
+
+
+def _cut_left(mask: np.ndarray, fraction: float) -> np.ndarray:
+    cols = np.nonzero(mask.any(axis=0))[0]
+    cut = mask.copy()
+    cut[:, : cols[0] + int(fraction * (cols[-1] - cols[0]))] = False
+    return cut
+
+
+@pytest.mark.parametrize("grow", [True, False])
+def test_a_mask_cut_short_grows_to_the_face_edge_only_when_growing(
+    still: tuple[Frame, np.ndarray], grow: bool
+) -> None:
+    # The blue box's mask loses its left 30 %, as YOLO's masks of wide boxes sometimes
+    # end short of the face; growing over the face's own colour gets the width back,
+    # and stops at the rim (the yellow box on top and the neighbours keep their size).
+    frame, truth = still
+    dets = _truth_dets(truth)
+    blue = SCENE.box(2)
+    dets = [
+        Detection(_cut_left(d.mask, 0.3), d.cls, d.score)
+        if d.cls == "box" and (truth[d.mask] == 2).all()
+        else d
+        for d in dets
+    ]
+    features = replace(PerceptionConfig().features, grow_delta_e=8.0 if grow else 0.0)
+    cfg = PerceptionConfig(segmenter=SegmenterConfig(kind="geometric"), features=features)
+    scene = Perceiver(cfg).from_detections(frame, dets).scene
+    got = min(
+        scene.boxes,
+        key=lambda b: abs(b.position[2] - blue.position[2]) + abs(b.position[0] - blue.position[0]),
+    )
+    if grow:
+        assert abs(got.size[0] - blue.size[0]) < 0.012
+        for b in scene.boxes:
+            t = min(SCENE.boxes, key=lambda t: math.dist(t.position, b.position))
+            assert abs(b.size[2] - t.size[2]) < 0.012
+    else:
+        assert got.size[0] < blue.size[0] - 0.05
+
+
+def test_a_deep_overlap_up_to_half_the_thinner_box_is_split_at_the_seam() -> None:
+    # Box 2 reaches 4.5 cm into box 1 (a face measured too tall): the seam goes halfway
+    # and box 3 on top stays where it was measured, instead of the stack being lifted.
+    lower = Box(id=1, size=(0.30, 0.25, 0.185), position=(0.3, 0.125, 0.0925))
+    upper = Box(id=2, size=(0.20, 0.25, 0.15), position=(0.3, 0.125, 0.14 + 0.075))
+    top = Box(id=3, size=(0.20, 0.25, 0.15), position=(0.3, 0.125, 0.29 + 0.075))
+    scene, notes = _split_seams(Scene(boxes=(lower, upper, top)), 0.03, 0.5)
+    by_id = {b.id: b for b in scene.boxes}
+    assert by_id[1].top_z == pytest.approx(0.1625)
+    assert by_id[2].bottom_z == pytest.approx(0.1625)
+    assert by_id[3].position == pytest.approx(top.position)
+    assert by_id[3].size == pytest.approx(top.size)
+    assert 2 in [n.box_id for n in notes]
+    # Beyond half the thinner box it is not a seam: left to the generic repair.
+    _, notes = _split_seams(Scene(boxes=(lower, upper, top)), 0.03, 0.2)
+    assert 2 not in [n.box_id for n in notes]
