@@ -47,11 +47,14 @@ class TwinConfig:
     unstable_m: float = 0.03
     moved_speed_tol_mps: float = 0.05
     settle_band_m: float = 0.001
-    calm_s: float = 0.25
+    #: The window over which no box may newly move and unmoved boxes must stay within
+    #: ``settle_band_m``: 9 checks of 6 steps (before session 5 it was called 0.25 s and
+    #: was this long: 10 samples span 9 intervals).
+    calm_s: float = 0.225
     #: A shorter, much stricter window that also decides: every unmoved box varied by
     #: less than ``quiet_band_m`` over ``quiet_s`` (a tip starting from rest shows
     #: sooner as a small band in a short window than as a big one in a long window).
-    quiet_s: float = 0.1
+    quiet_s: float = 0.075
     quiet_band_m: float = 5e-5
     check_every_steps: int = 6
 

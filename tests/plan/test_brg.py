@@ -170,7 +170,7 @@ def test_parallel_removals_do_not_depend_on_which_ran_before() -> None:
     scene = generate_scene(1, 12)
     with Twin(scene) as twin:
         pooled = dict(_map(twin, BrgConfig(), False, twin.world.box_ids()))
-        for box_id in pooled:  # the last ones ran after others in the same worker
+        for box_id, outcome in pooled.items():  # most ran after others in their worker
             with Twin(scene) as fresh:
                 first = fresh.remove(box_id, max_s=2.0)
-            assert pooled[box_id].displacement_m == first.displacement_m
+            assert outcome.displacement_m == first.displacement_m
