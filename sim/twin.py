@@ -373,11 +373,12 @@ class Twin:
             n = min(cfg.check_every_steps, max_steps - steps)
             world.step(n)
             steps += n
-            self._onsets(others, onset, steps * dt)
+            disp = {i: self._displacement(i) for i in others}  # once per check
+            _onsets(disp, onset, steps * dt)
             if full_length:
                 continue
             left_s = (max_steps - steps) * dt
-            calm_for, now_moved = self._calm_for(others, threshold_m, n * dt, history, left_s)
+            calm_for, now_moved = self._calm_for(disp, threshold_m, n * dt, history, left_s)
             if not now_moved <= moved:
                 moved |= now_moved
                 last_new_s = steps * dt
@@ -390,14 +391,9 @@ class Twin:
         pos, _ = self.world.client.getBasePositionAndOrientation(self.world.body_of(box_id))
         return float(np.linalg.norm(np.asarray(pos) - self.rest[box_id]))
 
-    def _onsets(self, others: list[int], onset: dict[int, float], t_s: float) -> None:
-        for i in others:
-            if i not in onset and self._displacement(i) > ONSET_M:
-                onset[i] = t_s
-
     def _calm_for(
         self,
-        others: list[int],
+        displacement_m: dict[int, float],
         threshold_m: float,
         check_dt_s: float,
         history: dict[int, deque[float]],
@@ -413,9 +409,8 @@ class Twin:
         unmoved: list[int] = []
         windows = ((cfg.calm_s, cfg.settle_band_m), (cfg.quiet_s, cfg.quiet_band_m))
         still = {window_s: True for window_s, _ in windows}
-        for i in others:
+        for i, disp in displacement_m.items():
             body = self.world.body_of(i)
-            disp = self._displacement(i)
             h = history[i]
             h.append(disp)
             if disp > threshold_m:
@@ -444,6 +439,13 @@ class Twin:
                 if _aabb_gap(boxes[i], boxes[j]) < reach:
                     return None, moved
         return calm_for, moved
+
+
+def _onsets(displacement_m: dict[int, float], onset: dict[int, float], t_s: float) -> None:
+    """Note when each box first moved more than ONSET_M."""
+    for i, d in displacement_m.items():
+        if i not in onset and d > ONSET_M:
+            onset[i] = t_s
 
 
 def _still(h: deque[float], n: int, band_m: float, threshold_m: float, left: float) -> bool:
