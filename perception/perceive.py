@@ -568,9 +568,7 @@ def _fits_in(seen: Box, last: Box, tol_m: float) -> bool:
     return abs(seen.extent_y()[0] - last.extent_y()[0]) <= tol_m
 
 
-def _split_seams(
-    scene: Scene, seam_m: float, seam_fraction: float = 0.0
-) -> tuple[Scene, list[Repair]]:
+def _split_seams(scene: Scene, seam_m: float, seam_fraction: float) -> tuple[Scene, list[Repair]]:
     """Put the seam between a box and the box it sinks into halfway, bottom-up.
 
     A face's measured extent runs over its edges by about a pixel and a rim; two

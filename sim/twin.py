@@ -369,6 +369,7 @@ class Twin:
         steps, last_new_s = 0, 0.0
         moved: set[int] = set()
         onset: dict[int, float] = {}
+        disp: dict[int, float] = {}
         while steps < max_steps:
             n = min(cfg.check_every_steps, max_steps - steps)
             world.step(n)
@@ -384,7 +385,6 @@ class Twin:
                 last_new_s = steps * dt
             if calm_for is not None and steps * dt - last_new_s >= calm_for:
                 break
-        disp = {i: self._displacement(i) for i in others}
         return Outcome(disp, steps * dt, steps, onset)
 
     def _displacement(self, box_id: int) -> float:
@@ -407,8 +407,12 @@ class Twin:
         moved: set[int] = set()
         moving: dict[int, float] = {}
         unmoved: list[int] = []
-        windows = ((cfg.calm_s, cfg.settle_band_m), (cfg.quiet_s, cfg.quiet_band_m))
-        still = {window_s: True for window_s, _ in windows}
+        # (seconds, band, samples): n checks span n - 1 intervals.
+        windows = [
+            (w, band, 1 + round(w / check_dt_s))
+            for w, band in ((cfg.calm_s, cfg.settle_band_m), (cfg.quiet_s, cfg.quiet_band_m))
+        ]
+        still = {w: True for w, _, _ in windows}
         for i, disp in displacement_m.items():
             body = self.world.body_of(i)
             h = history[i]
@@ -424,11 +428,8 @@ class Twin:
                     moving[i] = speed
                 continue
             unmoved.append(i)
-            for window_s, band_m in windows:
-                n = 1 + round(window_s / check_dt_s)
-                still[window_s] = still[window_s] and _still(
-                    h, n, band_m, threshold_m, left_s / window_s
-                )
+            for w, band_m, n in windows:
+                still[w] = still[w] and _still(h, n, band_m, threshold_m, left_s / w)
         calm_for = min((w for w, ok in still.items() if ok), default=None)
         if calm_for is None or not moving:
             return calm_for, moved

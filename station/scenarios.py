@@ -308,10 +308,12 @@ def run_demo(
     if name == "clear" and compare:
         # A comparison run that failed ended early: its time is not the time to clear
         # the shelf alone (the person alone cannot hold a box while taking another).
+        alone_s: dict[str, float] = {}
         for roles in ("robot", "human"):
             alone = run_scenario(sc, perceiver=perceiver, roles=roles)
             if alone.success:
-                setattr(result, f"{roles}_only_s", alone.makespan_s)
+                alone_s[roles] = alone.makespan_s
             else:
                 result.comparison_failed[roles] = alone.reason or "did not succeed"
+        result.robot_only_s, result.human_only_s = alone_s.get("robot"), alone_s.get("human")
     return result

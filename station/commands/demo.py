@@ -157,15 +157,13 @@ def _print_result(r: dict[str, Any]) -> None:
         f"person {r['boxes']['human']}; {r['questions_asked']} questions; "
         f"{r['makespan_s']:.1f} s from request to done"
     )
-    alone = {"robot": r["robot_only_s"], "person": r["human_only_s"]}
     failed = r.get("comparison_failed", {})
-    if any(v is not None for v in alone.values()) or failed:
+    if r["robot_only_s"] is not None or r["human_only_s"] is not None or failed:
         parts = []
         for who, key in (("robot", "robot"), ("person", "human")):
-            t = alone[who]
-            parts.append(f"{who} alone " + (f"{t:.1f} s" if t is not None else "failed"))
-            if key in failed:
-                parts[-1] += f" ({failed[key]})"
+            t = r[f"{key}_only_s"]
+            why = f" ({failed[key]})" if key in failed else ""
+            parts.append(f"{who} alone " + (f"{t:.1f} s" if t is not None else "failed") + why)
         print("  same shelf: " + ", ".join(parts))
     print(f"  {r['ticks']} ticks at 10 Hz, p99 tick {r['tick_p99_ms']:.1f} ms")
     if r.get("log"):
