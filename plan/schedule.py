@@ -114,6 +114,31 @@ def ideal_parallel_bound_s(robot_s: Mapping[int, float], human_s: Mapping[int, f
     return total
 
 
+def rule_violations(
+    s: Schedule, g: nx.DiGraph, scene: Scene, min_gap_m: float, tol_s: float = 1e-6
+) -> list[str]:
+    """What in ``s`` breaks precedence, separation or one-task-at-a-time (empty: nothing)."""
+    out = []
+    start = {t.box: t.start_s for t in s.tasks}
+    end = {t.box: t.end_s for t in s.tasks}
+    if set(start) != set(g.nodes):
+        out.append(f"boxes scheduled {sorted(start)} are not the graph's {sorted(g.nodes)}")
+        return out
+    for d, b in g.edges:
+        if end[b] > start[d] + tol_s:
+            out.append(f"box {d} removed while box {b} still rested on it")
+    box = {b.id: b for b in scene.boxes}
+    for i, a in enumerate(s.tasks):
+        for o in s.tasks[i + 1 :]:
+            if not (a.start_s < o.end_s - tol_s and o.start_s < a.end_s - tol_s):
+                continue
+            if a.agent == o.agent:
+                out.append(f"the {a.agent} works boxes {a.box} and {o.box} at once")
+            elif side_by_side(box[a.box], box[o.box], min_gap_m):
+                out.append(f"robot and person side by side at boxes {a.box} and {o.box}")
+    return out
+
+
 class _Timeline:
     """Tasks placed so far, with the precedence and separation rules."""
 

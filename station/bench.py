@@ -10,19 +10,31 @@ from typing import Any
 from tqdm import tqdm
 
 from plan.graph import PlanError, clearing_order, top_first
+from plan.optimal import optimal_schedule
 from plan.pipeline import PlanConfig, measure, plan_clearing
+from plan.timing import robot_times
 from sim.brg import BrgConfig, compute_brg
 from sim.generator import generate_scene
-from sim.scene import SceneError
+from sim.scene import Scene, SceneError
 from sim.twin import Twin
 
 COLLAPSE_SIZES = (5, 10, 15, 20, 25)
 
 
 def bench_plan(
-    sizes: list[int], seeds: int, *, naive: bool = True, progress: bool = True
+    sizes: list[int],
+    seeds: int,
+    *,
+    naive: bool = True,
+    optimal_time_limit_s: float = 30.0,
+    progress: bool = True,
 ) -> dict[str, Any]:
-    """BRG seconds (naive vs fast), edge identity, and the four makespans per stack."""
+    """BRG seconds (naive vs fast), edge identity, and the four makespans per stack.
+
+    With ``optimal_time_limit_s`` > 0 each stack's schedule is also compared with the
+    best one the rules allow (:mod:`plan.optimal`), which tells a heuristic falling
+    short of T* from a shelf on which nothing can reach it.
+    """
     rows = []
     jobs = [(n, s) for n in sizes for s in range(seeds)]
     for n, seed in tqdm(jobs, desc="bench plan", disable=not progress or None):
@@ -51,8 +63,36 @@ def bench_plan(
         ):
             row[key] = clearing[key]
         row["robot_boxes"] = len(clearing["robot_tasks"])
+        if optimal_time_limit_s > 0:
+            row.update(_optimum(scene, cfg, brg.graph, clearing, optimal_time_limit_s))
         rows.append(row)
     return {"stacks": rows, "summary": _summary(rows)}
+
+
+def _optimum(
+    scene: Scene, cfg: PlanConfig, graph: Any, clearing: dict[str, Any], time_limit_s: float
+) -> dict[str, Any]:
+    """The MILP optimum of the same time model and rules, beside the heuristic's makespan."""
+    robot_s = robot_times(scene, cfg.timing)
+    human_s = {b.id: cfg.timing.human_extract_s for b in scene.boxes}
+    best = optimal_schedule(
+        graph,
+        scene,
+        robot_s,
+        human_s,
+        min_gap_m=cfg.schedule.min_gap_m,
+        time_limit_s=time_limit_s,
+        upper_bound_s=clearing["makespan_s"] + 0.01,  # rounded in the JSON
+    )
+    opt_s = min(best.schedule.makespan_s, clearing["makespan_s"])
+    return {
+        "optimal_s": round(opt_s, 2),
+        "optimal_proven": best.proven,
+        "optimal_lower_bound_s": round(best.lower_bound_s, 2),
+        "makespan_over_optimal": round(clearing["makespan_s"] / opt_s, 3),
+        "optimal_over_ideal": round(opt_s / clearing["ideal_parallel_s"], 3),
+        "lower_bound_over_ideal": round(best.lower_bound_s / clearing["ideal_parallel_s"], 3),
+    }
 
 
 def _summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -60,6 +100,10 @@ def _summary(rows: list[dict[str, Any]]) -> dict[str, Any]:
         "together_beats_person_alone": all(r["makespan_over_human_only"] < 1.0 for r in rows),
         "worst_makespan_over_ideal": max(r["makespan_over_ideal"] for r in rows),
     }
+    if rows and "optimal_s" in rows[0]:
+        out["worst_makespan_over_optimal"] = max(r["makespan_over_optimal"] for r in rows)
+        out["worst_lower_bound_over_ideal"] = max(r["lower_bound_over_ideal"] for r in rows)
+        out["all_optima_proven"] = all(r["optimal_proven"] for r in rows)
     if rows and "naive_s" in rows[0]:
         out["all_edges_identical"] = all(r["identical_edges"] for r in rows)
         for n in sorted({r["boxes"] for r in rows}):

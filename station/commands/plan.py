@@ -26,6 +26,13 @@ def register(sub: SubParsers) -> None:
     bp.add_argument("--sizes", default="10,20,30,40", help="box counts (default 10,20,30,40)")
     bp.add_argument("--seeds", type=int, default=1, help="stacks per size (seeds 0..N-1)")
     bp.add_argument("--no-naive", action="store_true", help="skip the (slow) naive BRG")
+    bp.add_argument(
+        "--optimal-time-limit",
+        type=float,
+        default=30.0,
+        metavar="S",
+        help="seconds per stack for the MILP optimum of the schedule (0: skip it)",
+    )
     bp.add_argument("--json", action="store_true", help="print one JSON object")
     bp.set_defaults(func=run_bench_plan)
 
@@ -81,7 +88,15 @@ def run_bench_plan(args: argparse.Namespace) -> dict[str, Any]:
     from station.bench import bench_plan
 
     sizes = [int(s) for s in args.sizes.split(",") if s.strip()]
-    result = bench_plan(sizes, args.seeds, naive=not args.no_naive, progress=True)
+    if args.optimal_time_limit < 0:
+        raise ValueError(f"--optimal-time-limit must be >= 0, got {args.optimal_time_limit}")
+    result = bench_plan(
+        sizes,
+        args.seeds,
+        naive=not args.no_naive,
+        optimal_time_limit_s=args.optimal_time_limit,
+        progress=True,
+    )
     if not args.json:
         for row in result["stacks"]:
             print(_bench_line(row))
@@ -118,4 +133,7 @@ def _bench_line(row: dict[str, Any]) -> str:
     line += (
         f" (paper {row['paper_allocation_makespan_s']:.1f} s, robot {row['robot_only_s']:.1f} s)"
     )
+    if "optimal_s" in row:
+        proven = "optimum" if row["optimal_proven"] else "best found"
+        line += f"; {proven} {row['optimal_s']:.1f} s = {row['optimal_over_ideal']:.2f} T*"
     return line

@@ -23,6 +23,15 @@ def test_bench_plan_compares_naive_and_fast_and_the_makespans() -> None:
     assert row["naive_sim_s"] > row["fast_sim_s"]  # simulated seconds, not wall time
     assert row["makespan_s"] <= row["human_only_s"] <= row["robot_only_s"]
     assert out["summary"]["all_edges_identical"] is True
+    assert row["optimal_proven"] is True  # 5 boxes: HiGHS proves it at once
+    assert row["ideal_parallel_s"] <= row["optimal_s"] <= row["makespan_s"]
+    assert row["makespan_over_optimal"] >= 1.0
+
+
+def test_bench_plan_refuses_a_negative_time_limit() -> None:
+    r = _run("bench", "plan", "--sizes", "5", "--seeds", "1", "--optimal-time-limit", "-1")
+    assert r.returncode == 2
+    assert "--optimal-time-limit" in r.stderr
 
 
 def test_bench_collapses_executes_plans_in_the_ground_truth() -> None:
