@@ -86,11 +86,16 @@ def footprint_overlap_m2(a: Box, b: Box) -> float:
 
 
 def penetration_depth_m(a: Box, b: Box) -> float:
-    """Smallest translation that separates two yawed boxes (<= 0 when apart).
+    """Smallest translation that separates two yawed boxes when they overlap.
 
-    Separating-axis test over z and the four footprint edge normals.
+    Separating-axis test over z and the four footprint edge normals. When the boxes
+    are apart the result is <= 0 but not how far apart they are: the test stops at
+    the first axis that separates them (most pairs of a shelf are on other levels, and
+    this runs for every pair at every perception).
     """
     depth = min(a.top_z, b.top_z) - max(a.bottom_z, b.bottom_z)
+    if depth <= 0:
+        return depth
     pa, pb = a.footprint_xy(), b.footprint_xy()
     for poly in (pa, pb):
         for i in range(2):
@@ -100,6 +105,8 @@ def penetration_depth_m(a: Box, b: Box) -> float:
             proj_a = [p[0] * ax + p[1] * ay for p in pa]
             proj_b = [p[0] * ax + p[1] * ay for p in pb]
             depth = min(depth, min(max(proj_a), max(proj_b)) - max(min(proj_a), min(proj_b)))
+            if depth <= 0:
+                return depth
     return depth
 
 
