@@ -33,7 +33,15 @@ import networkx as nx
 import numpy as np
 import numpy.typing as npt
 
-from plan.schedule import AGENTS, Schedule, ScheduleError, Task, rule_violations, side_by_side
+from plan.schedule import (
+    AGENTS,
+    Schedule,
+    ScheduleError,
+    Task,
+    ideal_parallel_bound_s,
+    rule_violations,
+    side_by_side,
+)
 from sim.scene import Box, Scene
 
 
@@ -60,32 +68,44 @@ def optimal_schedule(
     *,
     min_gap_m: float,
     time_limit_s: float = 30.0,
-    upper_bound_s: float | None = None,
+    incumbent: Schedule | None = None,
 ) -> Optimum:
     """The shortest schedule obeying precedence and separation (see the module docstring).
 
     Args:
-        upper_bound_s: a known makespan (e.g. the heuristic's), which prunes the search.
+        incumbent: a schedule known to obey the rules (e.g. the heuristic's). Its
+            makespan bounds the search, and it is the answer when HiGHS finds nothing
+            better within ``time_limit_s``.
 
     Raises:
-        ScheduleError: a box nobody can remove, a dependency cycle, or no solution
-            within ``time_limit_s``.
+        ScheduleError: a box nobody can remove, a dependency cycle, or no schedule
+            within ``time_limit_s`` and no incumbent.
     """
     if not nx.is_directed_acyclic_graph(g):
         raise ScheduleError("the boxes' dependencies form a cycle; no order exists without a hold")
     if g.number_of_nodes() == 0:
         return Optimum(Schedule(()), True, 0.0)
     model = _Model(g, scene, robot_s, human_s, min_gap_m)
-    res = model.solve(time_limit_s, upper_bound_s)
+    upper = incumbent.makespan_s if incumbent is not None else None
+    res = model.solve(time_limit_s, upper)
+    bound = getattr(res, "mip_dual_bound", None)
+    # T* (perfect sharing) is a lower bound too, and the better one when HiGHS stops early.
+    lower = ideal_parallel_bound_s(robot_s, human_s)
+    if bound is not None and math.isfinite(bound):
+        lower = max(lower, float(bound))
     if res.x is None:
-        raise ScheduleError(f"no schedule found within {time_limit_s} s ({res.message})")
+        if incumbent is None:
+            raise ScheduleError(f"no schedule found within {time_limit_s} s ({res.message})")
+        # Nothing better than the incumbent; infeasible below it proves it optimal.
+        proven = res.status == 2
+        return Optimum(incumbent, proven, incumbent.makespan_s if proven else lower)
     schedule = model.schedule(res.x)
     broken = rule_violations(schedule, g, scene, min_gap_m)
     if broken:  # HiGHS's feasibility tolerance is far below this; a model error otherwise
         raise ScheduleError(f"the MILP's schedule breaks the rules: {broken[0]}")
+    if incumbent is not None and incumbent.makespan_s < schedule.makespan_s:
+        schedule = incumbent
     proven = res.status == 0
-    bound = getattr(res, "mip_dual_bound", None)
-    lower = float(bound) if bound is not None and math.isfinite(bound) else 0.0
     return Optimum(schedule, proven, schedule.makespan_s if proven else lower)
 
 
@@ -176,7 +196,7 @@ class _Model:
         lb, ub = np.zeros(self.n_var), np.full(self.n_var, np.inf)
         lb[n : 2 * n], ub[n : 2 * n] = self.x_lo, self.x_hi
         ub[self.c + 1 :] = 1.0
-        if upper_bound_s is not None:
+        if upper_bound_s is not None:  # a little above: the incumbent itself is feasible
             ub[self.c] = upper_bound_s + 1e-6
         integrality = np.ones(self.n_var)
         integrality[:n] = integrality[self.c] = 0

@@ -11,7 +11,7 @@ from tqdm import tqdm
 
 from plan.graph import PlanError, clearing_order, top_first
 from plan.optimal import optimal_schedule
-from plan.pipeline import PlanConfig, measure, plan_clearing
+from plan.pipeline import Clearing, PlanConfig, measure, plan_clearing
 from plan.timing import robot_times
 from sim.brg import BrgConfig, compute_brg
 from sim.generator import generate_scene
@@ -51,7 +51,8 @@ def bench_plan(
             row["identical_edges"] = slow.edges() == brg.result.edges()
             row["edges_only_naive"] = sorted(slow.edges() - brg.result.edges())
             row["edges_only_fast"] = sorted(brg.result.edges() - slow.edges())
-        clearing = plan_clearing(scene, cfg, brg).to_json()
+        plan = plan_clearing(scene, cfg, brg)
+        clearing = plan.to_json()
         for key in (
             "makespan_s",
             "paper_allocation_makespan_s",
@@ -64,34 +65,32 @@ def bench_plan(
             row[key] = clearing[key]
         row["robot_boxes"] = len(clearing["robot_tasks"])
         if optimal_time_limit_s > 0:
-            row.update(_optimum(scene, cfg, brg.graph, clearing, optimal_time_limit_s))
+            row.update(_optimum(scene, cfg, plan, optimal_time_limit_s))
         rows.append(row)
     return {"stacks": rows, "summary": _summary(rows)}
 
 
-def _optimum(
-    scene: Scene, cfg: PlanConfig, graph: Any, clearing: dict[str, Any], time_limit_s: float
-) -> dict[str, Any]:
+def _optimum(scene: Scene, cfg: PlanConfig, plan: Clearing, time_limit_s: float) -> dict[str, Any]:
     """The MILP optimum of the same time model and rules, beside the heuristic's makespan."""
     robot_s = robot_times(scene, cfg.timing)
     human_s = {b.id: cfg.timing.human_extract_s for b in scene.boxes}
     best = optimal_schedule(
-        graph,
+        plan.brg.graph,
         scene,
         robot_s,
         human_s,
         min_gap_m=cfg.schedule.min_gap_m,
         time_limit_s=time_limit_s,
-        upper_bound_s=clearing["makespan_s"] + 0.01,  # rounded in the JSON
+        incumbent=plan.schedule,
     )
-    opt_s = min(best.schedule.makespan_s, clearing["makespan_s"])
+    ours, opt_s = plan.schedule.makespan_s, best.schedule.makespan_s
     return {
         "optimal_s": round(opt_s, 2),
         "optimal_proven": best.proven,
         "optimal_lower_bound_s": round(best.lower_bound_s, 2),
-        "makespan_over_optimal": round(clearing["makespan_s"] / opt_s, 3),
-        "optimal_over_ideal": round(opt_s / clearing["ideal_parallel_s"], 3),
-        "lower_bound_over_ideal": round(best.lower_bound_s / clearing["ideal_parallel_s"], 3),
+        "makespan_over_optimal": round(ours / opt_s, 3),
+        "optimal_over_ideal": round(opt_s / plan.ideal_s, 3),
+        "lower_bound_over_ideal": round(best.lower_bound_s / plan.ideal_s, 3),
     }
 
 

@@ -86,3 +86,18 @@ def test_a_dependency_cycle_has_no_optimum() -> None:
     g.add_edge(2, 1)
     with pytest.raises(ScheduleError, match="cycle"):
         optimal_schedule(g, scene, {1: 9.0, 2: 9.0}, {1: 4.0, 2: 4.0}, min_gap_m=0.15)
+
+
+def test_out_of_time_the_incumbent_stands_with_a_lower_bound() -> None:
+    scene = generate_scene(1, 20)
+    g = measure(scene, PlanConfig().brg).graph
+    robot_s = robot_times(scene, TimingConfig())
+    human_s = dict.fromkeys(robot_s, 4.0)
+    heuristic = schedule_clearing(g, scene, robot_s, human_s, ScheduleConfig())
+    best = optimal_schedule(
+        g, scene, robot_s, human_s, min_gap_m=0.15, time_limit_s=0.05, incumbent=heuristic
+    )
+    assert not best.proven
+    assert best.schedule.makespan_s <= heuristic.makespan_s
+    assert ideal_parallel_bound_s(robot_s, human_s) <= best.lower_bound_s
+    assert best.lower_bound_s <= best.schedule.makespan_s
