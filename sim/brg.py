@@ -23,12 +23,12 @@ Modes (costs measured by ``shelfmate bench plan``; see docs/planning.md):
 
 from __future__ import annotations
 
-import multiprocessing
 import time
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from sim.forked import fork_map
 from sim.scene import Scene
 from sim.twin import Outcome, Twin, TwinConfig
 
@@ -173,14 +173,6 @@ def _naive(scene: Scene, cfg: BrgConfig) -> tuple[Edges, int, float, list[str]]:
 
 # --- fast and extract: one twin, skipped boxes, early ends, worker processes ----------
 
-#: What forked workers inherit: the settled twin, the config and the mode.
-_FORKED: dict[str, tuple[Twin, BrgConfig, bool]] = {}
-
-
-def _work(box_id: int) -> tuple[int, Outcome]:
-    twin, cfg, extract = _FORKED["job"]
-    return box_id, _one(twin, cfg, extract, box_id)
-
 
 def _one(twin: Twin, cfg: BrgConfig, extract: bool, box_id: int) -> Outcome:
     if extract:
@@ -205,23 +197,18 @@ def _simulate_removals(twin: Twin, cfg: BrgConfig, *, extract: bool) -> tuple[Ed
 
 
 def _map(twin: Twin, cfg: BrgConfig, extract: bool, todo: list[int]) -> list[tuple[int, Outcome]]:
-    """Simulate each box's removal, on ``cfg.workers`` forked copies of the twin."""
-    workers = min(cfg.workers, len(todo))
-    if workers <= 1:
-        return [(i, _one(twin, cfg, extract, i)) for i in todo]
-    # Forked children inherit the settled PyBullet world (DIRECT mode lives in this
-    # process's memory). A fresh child per removal: Bullet's restoreState does not
-    # restore contact caches and sleep states, so a what-if run after another can
-    # differ slightly from one run first; forked per removal, every removal starts
-    # from the very same settled state whatever the scheduling, and a fork costs a
-    # few milliseconds. Boxes low down (long collapses) go first, one at a time.
+    """Simulate each box's removal, each in a child forked from the settled twin.
+
+    A fresh child per removal (:mod:`sim.forked`): Bullet's restoreState does not
+    restore contact caches and sleep states, so a what-if run after another can
+    differ slightly from one run first; forked, every removal starts from the very
+    same settled state, whatever the number of workers. Boxes low down (long
+    collapses) go first.
+    """
     longest_first = sorted(todo, key=lambda i: (twin.rest[i][2], i))
-    _FORKED["job"] = (twin, cfg, extract)
-    try:
-        with multiprocessing.get_context("fork").Pool(workers, maxtasksperchild=1) as pool:
-            results = list(pool.imap_unordered(_work, longest_first, chunksize=1))
-    finally:
-        _FORKED.clear()
+    results = fork_map(
+        lambda i: _one(twin, cfg, extract, i), longest_first, max(1, min(cfg.workers, len(todo)))
+    )
     return sorted(results, key=lambda r: r[0])
 
 
