@@ -38,7 +38,6 @@ from plan.schedule import (
     Schedule,
     ScheduleError,
     Task,
-    ideal_parallel_bound_s,
     rule_violations,
     side_by_side,
 )
@@ -89,8 +88,9 @@ def optimal_schedule(
     upper = incumbent.makespan_s if incumbent is not None else None
     res = model.solve(time_limit_s, upper)
     bound = getattr(res, "mip_dual_bound", None)
-    # T* (perfect sharing) is a lower bound too, and the better one when HiGHS stops early.
-    lower = ideal_parallel_bound_s(robot_s, human_s)
+    # Work shared as well as fractions allow is a lower bound too (T* is not one when
+    # robot times differ per box), and the better one when HiGHS stops early.
+    lower = _load_bound_s(model.h, model.dr, model.x_lo, model.x_hi)
     if bound is not None and math.isfinite(bound):
         lower = max(lower, float(bound))
     if res.x is None:
@@ -232,6 +232,22 @@ def _side_by_side_cliques(
     )
     cliques = [sorted(c) for c in nx.find_cliques(sep) if len(c) > 1]
     return sorted(cliques, key=len, reverse=True)[:limit]
+
+
+def _load_bound_s(h: list[float], dr: list[float], x_lo: list[float], x_hi: list[float]) -> float:
+    """No schedule is shorter than the two agents' loads balanced with fractions of boxes:
+    the robot takes the boxes it is relatively fastest at (robot / person time) first."""
+    robot = sum(hi for hi, lo in zip(h, x_lo, strict=True) if lo == 1.0)
+    person = sum(hi for hi, lo in zip(h, x_lo, strict=True) if lo == 0.0)
+    free = sorted(
+        (i for i in range(len(h)) if x_hi[i] > x_lo[i]), key=lambda i: (h[i] + dr[i]) / h[i]
+    )
+    for i in free:
+        tr, th = h[i] + dr[i], h[i]
+        if robot + tr > person - th:  # a fraction of this box evens the loads
+            return robot + tr * (person - robot) / (tr + th) if person > robot else robot
+        robot, person = robot + tr, person - th
+    return max(robot, person)
 
 
 def _durations(

@@ -58,7 +58,7 @@ def test_optimum_obeys_the_rules_and_never_loses_to_the_heuristic(seed: int) -> 
     assert best.proven
     assert rule_violations(best.schedule, g, scene, 0.15) == []
     assert best.schedule.makespan_s <= heuristic.makespan_s + 1e-6
-    assert best.schedule.makespan_s >= ideal_parallel_bound_s(robot_s, human_s) - 1e-6
+    assert best.schedule.makespan_s >= best.lower_bound_s - 1e-6
 
 
 def test_a_box_only_the_person_can_reach_stays_with_the_person() -> None:
@@ -99,5 +99,16 @@ def test_out_of_time_the_incumbent_stands_with_a_lower_bound() -> None:
     )
     assert not best.proven
     assert best.schedule.makespan_s <= heuristic.makespan_s
-    assert ideal_parallel_bound_s(robot_s, human_s) <= best.lower_bound_s
-    assert best.lower_bound_s <= best.schedule.makespan_s
+    # At least the loads balanced with fractions of boxes: more than half the person alone.
+    assert sum(human_s.values()) / 2 < best.lower_bound_s <= best.schedule.makespan_s
+
+
+def test_with_unequal_robot_times_the_optimum_can_beat_t_star() -> None:
+    """T* shares every box; the robot taking the box it is quick at whole is better."""
+    scene, deps = columns_scene(2, 1, gap_m=0.4)
+    g = build_graph(deps)
+    robot, human = {1: 2.0, 2: 12.0}, {1: 4.0, 2: 4.0}
+    best = optimal_schedule(g, scene, robot, human, min_gap_m=0.15)
+    assert best.proven
+    assert best.schedule.makespan_s == pytest.approx(4.0)  # robot box 1, person box 2
+    assert best.schedule.makespan_s < ideal_parallel_bound_s(robot, human)  # 4.33 s
