@@ -232,6 +232,12 @@ class SttConfig:
             being heard as "two please" (round trip measured in docs/interaction.md).
         adaptation: "pitch" (default) decodes with the pitch group's warp and MLLR
             transform (:data:`PITCH_GROUPS`); "none" with the plain en-us model.
+        silence_prob: pocketsphinx ``silprob`` (default there 0.005), the probability of
+            the optional silence at each grammar state. With 0.005 a pause seems to come
+            out as a word ("continue" heard as "continue please"). 0.05: round trip
+            110 -> 111 / 116 on the eval voices, 445 -> 447 / 464 on eight other voices
+            (none lost), WER on pocketsphinx's real test speech 24 % -> 22 %; 0.02 about
+            as good, 0.1 worse.
     """
 
     backend: Literal["pocketsphinx", "vosk"] = "pocketsphinx"
@@ -242,6 +248,7 @@ class SttConfig:
     max_hmm_per_frame: int = 3000
     word_insertion_penalty: float = 1e-3
     adaptation: Literal["pitch", "none"] = "pitch"
+    silence_prob: float = 0.05
 
     def __post_init__(self) -> None:
         if self.backend not in ("pocketsphinx", "vosk"):
@@ -260,6 +267,10 @@ class SttConfig:
             raise InteractionConfigError(
                 "stt.word_insertion_penalty must be within (0, 1], "
                 f"got {self.word_insertion_penalty}"
+            )
+        if not 0 < self.silence_prob < 1:
+            raise InteractionConfigError(
+                f"stt.silence_prob must be within (0, 1), got {self.silence_prob}"
             )
 
 
@@ -333,7 +344,12 @@ class PocketsphinxStt(_Gate):
                 "mllr": str(_ADAPT_DIR / adapt["mllr"]),
             }
         d = pocketsphinx.Decoder(
-            lm=None, loglevel="FATAL", maxhmmpf=self.config.max_hmm_per_frame, wip=wip, **extra
+            lm=None,
+            loglevel="FATAL",
+            maxhmmpf=self.config.max_hmm_per_frame,
+            wip=wip,
+            silprob=self.config.silence_prob,
+            **extra,
         )
         d.add_jsgf_string("commands", command_jsgf(self.box_ids))
         d.activate_search("commands")

@@ -52,6 +52,12 @@ def test_word_insertion_penalty_out_of_range_is_a_config_error() -> None:
         SttConfig(word_insertion_penalty=0)
 
 
+@pytest.mark.parametrize("prob", [0.0, 1.0, -0.1])
+def test_silence_prob_out_of_range_is_a_config_error(prob: float) -> None:
+    with pytest.raises(InteractionConfigError, match=r"stt\.silence_prob"):
+        SttConfig(silence_prob=prob)
+
+
 @pytest.mark.parametrize("kind", ["silence", "noise", "hum", "too long"])
 def test_junk_audio_is_nothing_understood(stt: PocketsphinxStt, kind: str) -> None:
     rng = np.random.default_rng(1)
