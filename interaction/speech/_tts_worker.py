@@ -2,6 +2,12 @@
 
 Run by :class:`interaction.speech.tts.TtsWorker`; pyttsx3's own prints go to
 stderr so that stdout carries only the replies.
+
+pyttsx3's espeak driver can return from ``runAndWait`` before the synthesis has
+finished (its loop is ended by the proxy's queued ``endLoop`` as soon as it reports
+itself not busy; nateshmbhat/pyttsx3#219): a fresh engine did so for 13 of 20 long
+sentences on a busy machine, and the file was not there yet. So a reply waits for the
+driver's ``finished-utterance``, which it sends after the WAV file is closed.
 """
 
 from __future__ import annotations
@@ -9,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import json
 import sys
+import threading
 from pathlib import Path
 
 
@@ -29,15 +36,21 @@ def main() -> int:
     with contextlib.suppress(Exception):  # an unknown voice keeps espeak-ng's default
         engine.setProperty("voice", settings.get("voice", "gmw/en-us"))
     engine.setProperty("rate", int(settings.get("rate", 150)))
+    finished = threading.Event()
+    engine.connect("finished-utterance", lambda **_: finished.set())
+    wait_s = float(settings.get("wait_s", 15.0))
     for line in sys.stdin:
         try:
             req = json.loads(line)
             out = Path(req["wav"])
             text = str(req["text"]).strip() or " "
+            finished.clear()
             engine.save_to_file(text, str(out))
             engine.runAndWait()
-            ok = out.is_file() and out.stat().st_size > 44
-            reply = {"ok": ok, "error": None if ok else "no audio written"}
+            done = finished.wait(wait_s)
+            ok = done and out.is_file() and out.stat().st_size > 44
+            error = "no audio written" if done else f"synthesis not finished after {wait_s} s"
+            reply = {"ok": ok, "error": None if ok else error}
         except (KeyError, ValueError, OSError, RuntimeError) as e:
             reply = {"ok": False, "error": f"{type(e).__name__}: {e}"}
         print(json.dumps(reply), file=reply_out, flush=True)

@@ -53,7 +53,14 @@ class TtsWorker:
                 sys.executable,
                 "-m",
                 "interaction.speech._tts_worker",
-                json.dumps({"voice": self.config.voice, "rate": self.config.rate_wpm}),
+                json.dumps(
+                    {
+                        "voice": self.config.voice,
+                        "rate": self.config.rate_wpm,
+                        # the worker gives up a little before we do, so it can say why
+                        "wait_s": 0.8 * self.config.timeout_s,
+                    }
+                ),
             ],
             stdin=subprocess.PIPE,
             stdout=subprocess.PIPE,
