@@ -238,6 +238,10 @@ class SttConfig:
             110 -> 111 / 116 on the eval voices, 445 -> 447 / 464 on eight other voices
             (none lost), WER on pocketsphinx's real test speech 24 % -> 22 %; 0.02 about
             as good, 0.1 worse.
+        lattice_max_s: longer audio is decoded without pocketsphinx's ``bestpath``
+            lattice pass, which took 9-11 s on 8-9 s of out-of-vocabulary speech (the
+            garbage loop makes a huge lattice). Commands take under 4 s to say; without
+            the pass the round trip on them would drop 111 -> 107 of 116.
     """
 
     backend: Literal["pocketsphinx", "vosk"] = "pocketsphinx"
@@ -249,6 +253,7 @@ class SttConfig:
     word_insertion_penalty: float = 1e-3
     adaptation: Literal["pitch", "none"] = "pitch"
     silence_prob: float = 0.05
+    lattice_max_s: float = 5.0
 
     def __post_init__(self) -> None:
         if self.backend not in ("pocketsphinx", "vosk"):
@@ -267,6 +272,11 @@ class SttConfig:
             raise InteractionConfigError(
                 "stt.word_insertion_penalty must be within (0, 1], "
                 f"got {self.word_insertion_penalty}"
+            )
+        if not 0 < self.lattice_max_s <= self.max_audio_s:
+            raise InteractionConfigError(
+                f"stt.lattice_max_s must be within (0, max_audio_s = {self.max_audio_s}], "
+                f"got {self.lattice_max_s}"
             )
         if not 0 < self.silence_prob < 1:
             raise InteractionConfigError(
@@ -328,14 +338,27 @@ class PocketsphinxStt(_Gate):
         # pocketsphinx's own word insertion penalty, is asked only when the first
         # reaches no end of the grammar (a first utterance, before the cepstral mean
         # has adapted, can end that way: "stop" did). One such pair per pitch group.
-        groups = PITCH_GROUPS if self.config.adaptation == "pitch" else {"none": {}}
-        wips = tuple(dict.fromkeys((self.config.word_insertion_penalty, DEFAULT_WIP)))
-        self._decoders = {
-            g: [self._decoder_with(pocketsphinx, wip, adapt) for wip in wips]
-            for g, adapt in groups.items()
-        }
+        self._pocketsphinx = pocketsphinx
+        self._groups = PITCH_GROUPS if self.config.adaptation == "pitch" else {"none": {}}
+        self._wips = tuple(dict.fromkeys((self.config.word_insertion_penalty, DEFAULT_WIP)))
+        self._decoders: dict[tuple[str, bool], list[Any]] = {}
+        for g in self._groups:  # built now, not on the first utterance
+            self._decoders_for(g, long=False)
 
-    def _decoder_with(self, pocketsphinx: Any, wip: float, adapt: dict[str, str]) -> Any:
+    def _decoders_for(self, group: str, *, long: bool) -> list[Any]:
+        """The decoders of a pitch group; for long audio (built on first use) without the
+        lattice pass, which takes seconds on long out-of-vocabulary speech."""
+        key = (group, long)
+        if key not in self._decoders:
+            self._decoders[key] = [
+                self._decoder_with(self._pocketsphinx, wip, self._groups[group], bestpath=not long)
+                for wip in self._wips
+            ]
+        return self._decoders[key]
+
+    def _decoder_with(
+        self, pocketsphinx: Any, wip: float, adapt: dict[str, str], *, bestpath: bool
+    ) -> Any:
         extra: dict[str, str] = {}
         if adapt:
             extra = {
@@ -349,6 +372,7 @@ class PocketsphinxStt(_Gate):
             maxhmmpf=self.config.max_hmm_per_frame,
             wip=wip,
             silprob=self.config.silence_prob,
+            bestpath=bestpath,
             **extra,
         )
         d.add_jsgf_string("commands", command_jsgf(self.box_ids))
@@ -373,7 +397,8 @@ class PocketsphinxStt(_Gate):
         x = add_noise_floor(resample(samples, rate))
         pcm = (np.clip(x, -1, 1) * 32767).astype("<i2")
         text = ""
-        for d in self._decoders[self._group(x)]:
+        long = len(samples) / rate > self.config.lattice_max_s
+        for d in self._decoders_for(self._group(x), long=long):
             d.start_utt()
             # full_utt=False: with True, pocketsphinx 5 finds no final state on whole buffers.
             for k in range(0, len(pcm), 4096):

@@ -79,6 +79,51 @@ def test_out_of_vocabulary_speech_is_not_a_command(stt: PocketsphinxStt, tmp_pat
     assert not stt.transcribe(x, rate).understood
 
 
+def test_long_out_of_vocabulary_speech_is_not_a_command(
+    stt: PocketsphinxStt, tmp_path: Path
+) -> None:
+    """Over ``lattice_max_s`` the search skips the lattice pass (seconds on such audio)."""
+    text = (
+        "my brother works at the hospital downtown and every morning he takes the early "
+        "train past the river where the children play football"
+    )
+    with TtsWorker() as tts:
+        x, rate = read_wav(tts.synthesize(text, tmp_path / "long.wav"))
+    assert len(x) / rate > stt.config.lattice_max_s
+    tr = stt.transcribe(x, rate)
+    assert not tr.understood
+    assert tr.text is None
+
+
+def test_the_search_without_lattice_still_hears_a_command(tmp_path: Path) -> None:
+    with TtsWorker() as tts:
+        x, rate = read_wav(tts.synthesize("take box three", tmp_path / "t.wav"))
+    quick = PocketsphinxStt(SttConfig(lattice_max_s=0.1), box_ids=range(1, 13))
+    assert quick.transcribe(x, rate).text == "take box three"
+
+
+@pytest.mark.parametrize("seconds", [0.0, 10.5])
+def test_lattice_limit_outside_the_audio_limit_is_a_config_error(seconds: float) -> None:
+    with pytest.raises(InteractionConfigError, match=r"stt\.lattice_max_s"):
+        SttConfig(lattice_max_s=seconds)
+
+
+def test_a_fresh_tts_worker_writes_a_long_sentence_whole(tmp_path: Path) -> None:
+    """pyttsx3's espeak driver can return before it has written the file (13 of 20 fresh
+    engines on a busy machine did); the worker waits for the end of the utterance."""
+    text = (
+        "I will take box three first and then box five, because box five rests on box "
+        "three and would slide off when box three leaves the shelf."
+    )
+    lengths = []
+    for i in range(3):
+        with TtsWorker() as tts:
+            x, rate = read_wav(tts.synthesize(text, tmp_path / f"{i}.wav"))
+        lengths.append(len(x) / rate)
+    assert min(lengths) > 5.0
+    assert max(lengths) - min(lengths) < 0.01  # the same audio every time, all of it
+
+
 def test_tts_worker_keeps_pyttsx3_prints_off_our_stdout(
     tmp_path: Path, capfd: pytest.CaptureFixture[str]
 ) -> None:
