@@ -25,7 +25,7 @@ def test_every_item_starts_from_the_parents_state_not_the_last_items() -> None:
 
 
 def test_results_come_back_whatever_their_size() -> None:
-    out = dict(fork_map(lambda n: bytes(n), [10, 300_000], workers=2))  # > one pipe buffer
+    out = dict(fork_map(bytes, [10, 300_000], workers=2))  # > one pipe buffer
     assert len(out[300_000]) == 300_000
 
 
