@@ -36,9 +36,10 @@ import numpy.typing as npt
 from plan.schedule import (
     AGENTS,
     Schedule,
+    ScheduleConfig,
     ScheduleError,
-    Task,
     rule_violations,
+    schedule_fixed,
     side_by_side,
 )
 from sim.scene import Box, Scene
@@ -84,6 +85,8 @@ def optimal_schedule(
         raise ScheduleError("the boxes' dependencies form a cycle; no order exists without a hold")
     if g.number_of_nodes() == 0:
         return Optimum(Schedule(()), True, 0.0)
+    if incumbent is not None:
+        _check_incumbent(incumbent, g, scene, robot_s, human_s, min_gap_m=min_gap_m)
     model = _Model(g, scene, robot_s, human_s, min_gap_m)
     upper = incumbent.makespan_s if incumbent is not None else None
     res = model.solve(time_limit_s, upper)
@@ -93,20 +96,53 @@ def optimal_schedule(
     lower = _load_bound_s(model.h, model.dr, model.x_lo, model.x_hi)
     if bound is not None and math.isfinite(bound):
         lower = max(lower, float(bound))
+    if res.status == 2:  # the incumbent itself is feasible: the model is wrong
+        raise ScheduleError("the MILP found no schedule, not even the incumbent: a model error")
     if res.x is None:
         if incumbent is None:
             raise ScheduleError(f"no schedule found within {time_limit_s} s ({res.message})")
-        # Nothing better than the incumbent; infeasible below it proves it optimal.
-        proven = res.status == 2
-        return Optimum(incumbent, proven, incumbent.makespan_s if proven else lower)
-    schedule = model.schedule(res.x)
+        return Optimum(incumbent, False, lower)  # nothing better found in time
+    # Re-timed exactly from the MILP's owners and order (its starts carry solver tolerances).
+    owner, order = model.owners_and_order(res.x, g)
+    schedule = schedule_fixed(
+        g,
+        scene,
+        owner=owner,
+        order=order,
+        robot_s=robot_s,
+        human_s=human_s,
+        config=ScheduleConfig(min_gap_m=min_gap_m),
+    )
     broken = rule_violations(schedule, g, scene, min_gap_m)
-    if broken:  # HiGHS's feasibility tolerance is far below this; a model error otherwise
+    if broken:  # schedule_fixed obeys the rules by construction
         raise ScheduleError(f"the MILP's schedule breaks the rules: {broken[0]}")
     if incumbent is not None and incumbent.makespan_s < schedule.makespan_s:
         schedule = incumbent
     proven = res.status == 0
-    return Optimum(schedule, proven, schedule.makespan_s if proven else lower)
+    return Optimum(
+        schedule, proven, schedule.makespan_s if proven else min(lower, schedule.makespan_s)
+    )
+
+
+def _check_incumbent(
+    s: Schedule,
+    g: nx.DiGraph,
+    scene: Scene,
+    robot_s: Mapping[int, float],
+    human_s: Mapping[int, float],
+    *,
+    min_gap_m: float,
+) -> None:
+    """An incumbent must obey the rules and take each agent's own time per box."""
+    broken = rule_violations(s, g, scene, min_gap_m)
+    times = {"robot": robot_s, "human": human_s}
+    for t in s.tasks:
+        if t.agent not in times or not math.isclose(
+            t.end_s - t.start_s, times[t.agent][t.box], rel_tol=1e-9, abs_tol=1e-9
+        ):
+            broken.append(f"box {t.box} does not take the {t.agent}'s time")
+    if broken:
+        raise ScheduleError(f"the incumbent schedule is not one of the model's: {broken[0]}")
 
 
 class _Model:
@@ -185,11 +221,15 @@ class _Model:
 
     def solve(self, time_limit_s: float, upper_bound_s: float | None) -> Any:
         from scipy.optimize import Bounds, LinearConstraint, milp
+        from scipy.sparse import coo_array
 
-        a = np.zeros((len(self.rows), self.n_var))
+        rows, cols, vals = [], [], []
         for r, (coef, _, _) in enumerate(self.rows):
             for col, v in coef.items():
-                a[r, col] += v
+                rows.append(r)
+                cols.append(col)
+                vals.append(v)
+        a = coo_array((vals, (rows, cols)), shape=(len(self.rows), self.n_var)).tocsr()
         n = self.n
         cost = np.zeros(self.n_var)
         cost[self.c] = 1.0
@@ -208,14 +248,17 @@ class _Model:
             options={"time_limit": time_limit_s, "mip_rel_gap": 1e-6},
         )
 
-    def schedule(self, x: npt.NDArray[np.float64]) -> Schedule:
-        tasks = []
-        for i, b in enumerate(self.boxes):
-            robot = x[self.n + i] > 0.5
-            start = float(x[i])
-            dur = self.h[i] + (self.dr[i] if robot else 0.0)
-            tasks.append(Task(b, AGENTS[0] if robot else AGENTS[1], start, start + dur))
-        return Schedule(tuple(sorted(tasks, key=lambda t: (t.start_s, t.agent))))
+    def owners_and_order(
+        self, x: npt.NDArray[np.float64], g: nx.DiGraph
+    ) -> tuple[dict[int, str], list[int]]:
+        """Who removes each box, and the boxes by start (ties: a dependant first)."""
+        owner = {
+            b: AGENTS[0] if x[self.n + i] > 0.5 else AGENTS[1] for i, b in enumerate(self.boxes)
+        }
+        dependants_first = {b: k for k, b in enumerate(reversed(list(nx.topological_sort(g))))}
+        start = {b: float(x[i]) for i, b in enumerate(self.boxes)}
+        order = sorted(self.boxes, key=lambda b: (round(start[b], 6), dependants_first[b]))
+        return owner, order
 
 
 def _side_by_side_cliques(
@@ -240,12 +283,15 @@ def _load_bound_s(h: list[float], dr: list[float], x_lo: list[float], x_hi: list
     robot = sum(hi for hi, lo in zip(h, x_lo, strict=True) if lo == 1.0)
     person = sum(hi for hi, lo in zip(h, x_lo, strict=True) if lo == 0.0)
     free = sorted(
-        (i for i in range(len(h)) if x_hi[i] > x_lo[i]), key=lambda i: (h[i] + dr[i]) / h[i]
+        (i for i in range(len(h)) if x_hi[i] > x_lo[i]),
+        key=lambda i: (h[i] + dr[i]) / h[i] if h[i] > 0 else math.inf,
     )
     for i in free:
         tr, th = h[i] + dr[i], h[i]
         if robot + tr > person - th:  # a fraction of this box evens the loads
-            return robot + tr * (person - robot) / (tr + th) if person > robot else robot
+            if person <= robot:
+                return robot
+            return robot + tr * (person - robot) / (tr + th)
         robot, person = robot + tr, person - th
     return max(robot, person)
 

@@ -74,6 +74,7 @@ def _optimum(scene: Scene, cfg: PlanConfig, plan: Clearing, time_limit_s: float)
     """The MILP optimum of the same time model and rules, beside the heuristic's makespan."""
     robot_s = robot_times(scene, cfg.timing)
     human_s = {b.id: cfg.timing.human_extract_s for b in scene.boxes}
+    t0 = time.perf_counter()
     best = optimal_schedule(
         plan.brg.graph,
         scene,
@@ -87,6 +88,7 @@ def _optimum(scene: Scene, cfg: PlanConfig, plan: Clearing, time_limit_s: float)
     return {
         "optimal_s": round(opt_s, 2),
         "optimal_proven": best.proven,
+        "optimal_solve_s": round(time.perf_counter() - t0, 2),
         "optimal_lower_bound_s": round(best.lower_bound_s, 2),
         "makespan_over_optimal": round(ours / opt_s, 3),
         "optimal_over_ideal": round(opt_s / plan.ideal_s, 3),

@@ -44,6 +44,10 @@ def main() -> int:
             req = json.loads(line)
             out = Path(req["wav"])
             text = str(req["text"]).strip() or " "
+            # pyttsx3 writes the file in espeak's callback, where an error is only
+            # printed and the utterance never finishes: find an unwritable path first.
+            with out.open("wb"):
+                pass
             finished.clear()
             engine.save_to_file(text, str(out))
             engine.runAndWait()

@@ -273,11 +273,8 @@ class SttConfig:
                 "stt.word_insertion_penalty must be within (0, 1], "
                 f"got {self.word_insertion_penalty}"
             )
-        if not 0 < self.lattice_max_s <= self.max_audio_s:
-            raise InteractionConfigError(
-                f"stt.lattice_max_s must be within (0, max_audio_s = {self.max_audio_s}], "
-                f"got {self.lattice_max_s}"
-            )
+        if not self.lattice_max_s > 0:  # above max_audio_s it is simply never reached
+            raise InteractionConfigError(f"stt.lattice_max_s must be > 0, got {self.lattice_max_s}")
         if not 0 < self.silence_prob < 1:
             raise InteractionConfigError(
                 f"stt.silence_prob must be within (0, 1), got {self.silence_prob}"

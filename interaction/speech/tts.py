@@ -57,7 +57,8 @@ class TtsWorker:
                     {
                         "voice": self.config.voice,
                         "rate": self.config.rate_wpm,
-                        # the worker gives up a little before we do, so it can say why
+                        # the worker's wait starts after runAndWait returns (usually at
+                        # once): it gives up before we do, so it can say why
                         "wait_s": 0.8 * self.config.timeout_s,
                     }
                 ),
@@ -90,6 +91,9 @@ class TtsWorker:
         except json.JSONDecodeError as e:
             raise TtsError(f"the TTS worker said {reply[:200]!r} ({self._stderr()})") from e
         if not data.get("ok"):
+            # A synthesis that did not finish may still write its audio later, into
+            # whatever file the next request names: the next request gets a fresh worker.
+            self.close()
             raise TtsError(f"text-to-speech failed: {data.get('error')}")
         return out
 

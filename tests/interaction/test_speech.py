@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from interaction.errors import InteractionConfigError, ModelMissing
+from interaction.errors import InteractionConfigError, ModelMissing, TtsError
 from interaction.speech.audio import median_f0, read_wav, write_wav
 from interaction.speech.stt import PocketsphinxStt, SttConfig, VoskStt, command_jsgf
 from interaction.speech.tts import TtsConfig, TtsWorker
@@ -102,10 +102,15 @@ def test_the_search_without_lattice_still_hears_a_command(tmp_path: Path) -> Non
     assert quick.transcribe(x, rate).text == "take box three"
 
 
-@pytest.mark.parametrize("seconds", [0.0, 10.5])
-def test_lattice_limit_outside_the_audio_limit_is_a_config_error(seconds: float) -> None:
+@pytest.mark.parametrize("seconds", [0.0, -1.0])
+def test_a_lattice_limit_not_above_zero_is_a_config_error(seconds: float) -> None:
     with pytest.raises(InteractionConfigError, match=r"stt\.lattice_max_s"):
         SttConfig(lattice_max_s=seconds)
+
+
+def test_a_short_audio_limit_still_makes_a_valid_config() -> None:
+    """Found in review: max_audio_s under the lattice limit was refused."""
+    assert SttConfig(max_audio_s=4.0).max_audio_s == 4.0
 
 
 def test_a_fresh_tts_worker_writes_a_long_sentence_whole(tmp_path: Path) -> None:
@@ -122,6 +127,15 @@ def test_a_fresh_tts_worker_writes_a_long_sentence_whole(tmp_path: Path) -> None
         lengths.append(len(x) / rate)
     assert min(lengths) > 5.0
     assert max(lengths) - min(lengths) < 0.01  # the same audio every time, all of it
+
+
+def test_after_a_failed_synthesis_the_next_one_gets_a_fresh_worker(tmp_path: Path) -> None:
+    (tmp_path / "a dir.wav").mkdir()  # the worker cannot write a file there
+    with TtsWorker() as tts:
+        with pytest.raises(TtsError, match="text-to-speech failed"):
+            tts.synthesize("take box three", tmp_path / "a dir.wav")
+        x, rate = read_wav(tts.synthesize("take box three", tmp_path / "ok.wav"))
+    assert len(x) / rate > 0.5
 
 
 def test_tts_worker_keeps_pyttsx3_prints_off_our_stdout(

@@ -10,8 +10,10 @@ from plan.graph import build_graph
 from plan.optimal import optimal_schedule
 from plan.pipeline import PlanConfig, measure
 from plan.schedule import (
+    Schedule,
     ScheduleConfig,
     ScheduleError,
+    Task,
     ideal_parallel_bound_s,
     rule_violations,
     schedule_clearing,
@@ -112,3 +114,20 @@ def test_with_unequal_robot_times_the_optimum_can_beat_t_star() -> None:
     assert best.proven
     assert best.schedule.makespan_s == pytest.approx(4.0)  # robot box 1, person box 2
     assert best.schedule.makespan_s < ideal_parallel_bound_s(robot, human)  # 4.33 s
+
+
+def test_an_incumbent_that_breaks_the_rules_is_refused() -> None:
+    """Found in review: every box at once in 1 s came back "proven optimal"."""
+    scene, deps = columns_scene(2, 2)
+    g = build_graph(deps)
+    five = dict.fromkeys(deps, 5.0)
+    cheat = Schedule(tuple(Task(b, "robot", 0.0, 1.0) for b in deps))
+    with pytest.raises(ScheduleError, match="incumbent"):
+        optimal_schedule(g, scene, five, five, min_gap_m=0.15, incumbent=cheat)
+
+
+def test_the_load_bound_survives_a_person_who_takes_no_time() -> None:
+    scene, deps = columns_scene(2, 1, gap_m=0.4)
+    g = build_graph(deps)
+    best = optimal_schedule(g, scene, {1: 9.0, 2: 9.0}, {1: 0.0, 2: 0.0}, min_gap_m=0.15)
+    assert best.schedule.makespan_s == pytest.approx(0.0)

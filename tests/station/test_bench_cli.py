@@ -24,7 +24,8 @@ def test_bench_plan_compares_naive_and_fast_and_the_makespans() -> None:
     assert row["makespan_s"] <= row["human_only_s"] <= row["robot_only_s"]
     assert out["summary"]["all_edges_identical"] is True
     assert row["optimal_proven"] is True  # 5 boxes: HiGHS proves it at once
-    assert row["ideal_parallel_s"] <= row["optimal_s"] <= row["makespan_s"]
+    # not T*: with robot times that differ per box the optimum can beat it
+    assert row["optimal_lower_bound_s"] <= row["optimal_s"] <= row["makespan_s"]
     assert row["makespan_over_optimal"] >= 1.0
 
 
