@@ -38,11 +38,12 @@ from plan.schedule import (
     Schedule,
     ScheduleConfig,
     ScheduleError,
+    check_inputs,
     rule_violations,
     schedule_fixed,
     side_by_side,
 )
-from sim.scene import Box, Scene
+from sim.scene import Scene
 
 
 @dataclass(frozen=True)
@@ -81,12 +82,14 @@ def optimal_schedule(
         ScheduleError: a box nobody can remove, a dependency cycle, or no schedule
             within ``time_limit_s`` and no incumbent.
     """
-    if not nx.is_directed_acyclic_graph(g):
-        raise ScheduleError("the boxes' dependencies form a cycle; no order exists without a hold")
+    check_inputs(g, robot_s, human_s)
     if g.number_of_nodes() == 0:
         return Optimum(Schedule(()), True, 0.0)
     if incumbent is not None:
-        _check_incumbent(incumbent, g, scene, robot_s, human_s, min_gap_m=min_gap_m)
+        seconds = {"robot": robot_s, "human": human_s}
+        broken = rule_violations(incumbent, g, scene, min_gap_m, seconds=seconds)
+        if broken:
+            raise ScheduleError(f"the incumbent schedule is not one of the model's: {broken[0]}")
     model = _Model(g, scene, robot_s, human_s, min_gap_m)
     upper = incumbent.makespan_s if incumbent is not None else None
     res = model.solve(time_limit_s, upper)
@@ -124,27 +127,6 @@ def optimal_schedule(
     )
 
 
-def _check_incumbent(
-    s: Schedule,
-    g: nx.DiGraph,
-    scene: Scene,
-    robot_s: Mapping[int, float],
-    human_s: Mapping[int, float],
-    *,
-    min_gap_m: float,
-) -> None:
-    """An incumbent must obey the rules and take each agent's own time per box."""
-    broken = rule_violations(s, g, scene, min_gap_m)
-    times = {"robot": robot_s, "human": human_s}
-    for t in s.tasks:
-        if t.agent not in times or not math.isclose(
-            t.end_s - t.start_s, times[t.agent][t.box], rel_tol=1e-9, abs_tol=1e-9
-        ):
-            broken.append(f"box {t.box} does not take the {t.agent}'s time")
-    if broken:
-        raise ScheduleError(f"the incumbent schedule is not one of the model's: {broken[0]}")
-
-
 class _Model:
     """The MILP's rows. Columns: ``s`` (n), ``x`` (n), ``C``, then ``y`` per pair, ``e`` per
     pair that is not side by side."""
@@ -162,9 +144,17 @@ class _Model:
         self.h, self.dr, self.x_lo, self.x_hi = _durations(self.boxes, robot_s, human_s)
         self.big_m = float(sum(max(h, h + d) for h, d in zip(self.h, self.dr, strict=True)))
         box = {b.id: b for b in scene.boxes}
+        sep = nx.Graph()  # pairs of boxes side by side (indices into self.boxes)
+        sep.add_nodes_from(range(n))
+        sep.add_edges_from(
+            (i, j)
+            for i, a in enumerate(self.boxes)
+            for j, b in enumerate(self.boxes)
+            if i < j and side_by_side(box[a], box[b], min_gap_m)
+        )
         closure = nx.transitive_closure_dag(g)
         self.pairs = [  # pairs a path of the graph does not already order
-            (i, j, side_by_side(box[a], box[b], min_gap_m))
+            (i, j, sep.has_edge(i, j))
             for i, a in enumerate(self.boxes)
             for j, b in enumerate(self.boxes)
             if i < j and not closure.has_edge(a, b) and not closure.has_edge(b, a)
@@ -181,7 +171,7 @@ class _Model:
             i, j = idx[b], idx[d]
             self.rows.append(({j: 1.0, i: -1.0, **self._d(i)}, self.h[i], math.inf))
         self._add_pairs()
-        self._add_bounds(_side_by_side_cliques(self.boxes, box, min_gap_m))
+        self._add_bounds(_cliques(sep))
 
     def _d(self, i: int) -> dict[int, float]:
         """The coefficient of ``-d_i`` on ``x_i`` (its constant part ``h_i`` goes to the bound)."""
@@ -261,18 +251,8 @@ class _Model:
         return owner, order
 
 
-def _side_by_side_cliques(
-    boxes: list[int], box: Mapping[int, Box], min_gap_m: float, limit: int = 200
-) -> list[list[int]]:
-    """Maximal sets of boxes that are pairwise side by side (indices into ``boxes``)."""
-    sep = nx.Graph()
-    sep.add_nodes_from(range(len(boxes)))
-    sep.add_edges_from(
-        (i, j)
-        for i, a in enumerate(boxes)
-        for j, b in enumerate(boxes)
-        if i < j and side_by_side(box[a], box[b], min_gap_m)
-    )
+def _cliques(sep: nx.Graph, limit: int = 200) -> list[list[int]]:
+    """The largest maximal sets of boxes that are pairwise side by side."""
     cliques = [sorted(c) for c in nx.find_cliques(sep) if len(c) > 1]
     return sorted(cliques, key=len, reverse=True)[:limit]
 
@@ -299,20 +279,23 @@ def _load_bound_s(h: list[float], dr: list[float], x_lo: list[float], x_hi: list
 def _durations(
     boxes: list[int], robot_s: Mapping[int, float], human_s: Mapping[int, float]
 ) -> tuple[list[float], list[float], list[float], list[float]]:
-    """Per box: the person's time, robot minus person, and the bounds of ``x``."""
-    h, dr, x_lo, x_hi = [], [], [], []
+    """Per box: the person's time, robot minus person, and the bounds of ``x``.
+
+    Where only one agent can do a box, ``x`` is fixed and that agent's time sits in the
+    first list (``check_inputs`` has made sure one of them can).
+    """
+    h: list[float] = []
+    dr: list[float] = []
+    x_lo: list[float] = []
+    x_hi: list[float] = []
     for b in boxes:
         tr, th = robot_s[b], human_s[b]
-        if math.isinf(tr) and math.isinf(th):
-            raise ScheduleError(f"neither the robot nor the person can remove box {b}")
-        # x is fixed where only one agent can do the box; its time then sits in h.
-        base, extra, only = (
-            (th, 0.0, 0.0)
-            if math.isinf(tr)
-            else ((tr, 0.0, 1.0) if math.isinf(th) else (th, tr - th, None))
-        )
-        h.append(base)
-        dr.append(extra)
-        x_lo.append(0.0 if only is None else only)
-        x_hi.append(1.0 if only is None else only)
+        if math.isinf(tr):
+            row = (th, 0.0, 0.0, 0.0)
+        elif math.isinf(th):
+            row = (tr, 0.0, 1.0, 1.0)
+        else:
+            row = (th, tr - th, 0.0, 1.0)
+        for column, v in zip((h, dr, x_lo, x_hi), row, strict=True):
+            column.append(v)
     return h, dr, x_lo, x_hi

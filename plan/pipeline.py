@@ -160,6 +160,9 @@ class Clearing:
     human_only: Schedule
     ideal_s: float
     brg: Brg
+    #: The time model the schedules were made with: seconds per box, per agent.
+    robot_s: dict[int, float]
+    human_s: dict[int, float]
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -209,4 +212,6 @@ def plan_clearing(
         human_only=schedule_single(order, human_s, "human"),
         ideal_s=ideal_parallel_bound_s(robot_s, human_s),
         brg=brg,
+        robot_s=dict(robot_s),
+        human_s=human_s,
     )

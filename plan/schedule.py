@@ -115,15 +115,35 @@ def ideal_parallel_bound_s(robot_s: Mapping[int, float], human_s: Mapping[int, f
 
 
 def rule_violations(
-    s: Schedule, g: nx.DiGraph, scene: Scene, min_gap_m: float, tol_s: float = 1e-6
+    s: Schedule,
+    g: nx.DiGraph,
+    scene: Scene,
+    min_gap_m: float,
+    *,
+    seconds: Mapping[str, Mapping[int, float]] | None = None,
+    tol_s: float = 1e-6,
 ) -> list[str]:
-    """What in ``s`` breaks precedence, separation or one-task-at-a-time (empty: nothing)."""
+    """What in ``s`` breaks precedence, separation or one-task-at-a-time (empty: nothing).
+
+    With ``seconds`` (per agent, per box) a task must also take its agent's time.
+    """
     out = []
     start = {t.box: t.start_s for t in s.tasks}
     end = {t.box: t.end_s for t in s.tasks}
     if set(start) != set(g.nodes):
         out.append(f"boxes scheduled {sorted(start)} are not the graph's {sorted(g.nodes)}")
         return out
+    if seconds is not None:
+        out += [
+            f"box {t.box} does not take the {t.agent}'s time"
+            for t in s.tasks
+            if not math.isclose(
+                t.end_s - t.start_s,
+                seconds.get(t.agent, {}).get(t.box, math.inf),
+                rel_tol=1e-9,
+                abs_tol=tol_s,
+            )
+        ]
     for d, b in g.edges:
         if end[b] > start[d] + tol_s:
             out.append(f"box {d} removed while box {b} still rested on it")
@@ -171,7 +191,8 @@ class _Timeline:
         return Schedule(tuple(sorted(tasks, key=lambda k: (k.start_s, k.agent))))
 
 
-def _check(g: nx.DiGraph, robot_s: Mapping[int, float], human_s: Mapping[int, float]) -> None:
+def check_inputs(g: nx.DiGraph, robot_s: Mapping[int, float], human_s: Mapping[int, float]) -> None:
+    """Raise ScheduleError when no schedule can exist (a box nobody can do, a cycle)."""
     for b in g.nodes:
         if math.isinf(robot_s[b]) and math.isinf(human_s[b]):
             raise ScheduleError(f"neither the robot nor the person can remove box {b}")
@@ -268,7 +289,7 @@ def schedule_clearing(
 ) -> Schedule:
     """The shortest schedule found for clearing the shelf with both agents."""
     cfg = config or ScheduleConfig()
-    _check(g, robot_s, human_s)
+    check_inputs(g, robot_s, human_s)
     dur = {"robot": dict(robot_s), "human": dict(human_s)}
     mean = {b: _mean(robot_s[b], human_s[b]) for b in g.nodes}
     rank = _ranks(g, mean)
@@ -341,7 +362,7 @@ def schedule_fixed(
 ) -> Schedule:
     """A given allocation: each box goes to its owner, in ``order``, as early as the rules allow."""
     cfg = config or ScheduleConfig()
-    _check(g, robot_s, human_s)
+    check_inputs(g, robot_s, human_s)
     tl = _Timeline(g, scene, cfg.min_gap_m)
     dur = {"robot": robot_s, "human": human_s}
     for b in order:

@@ -12,7 +12,6 @@ from tqdm import tqdm
 from plan.graph import PlanError, clearing_order, top_first
 from plan.optimal import optimal_schedule
 from plan.pipeline import Clearing, PlanConfig, measure, plan_clearing
-from plan.timing import robot_times
 from sim.brg import BrgConfig, compute_brg
 from sim.generator import generate_scene
 from sim.scene import Scene, SceneError
@@ -72,14 +71,12 @@ def bench_plan(
 
 def _optimum(scene: Scene, cfg: PlanConfig, plan: Clearing, time_limit_s: float) -> dict[str, Any]:
     """The MILP optimum of the same time model and rules, beside the heuristic's makespan."""
-    robot_s = robot_times(scene, cfg.timing)
-    human_s = {b.id: cfg.timing.human_extract_s for b in scene.boxes}
     t0 = time.perf_counter()
     best = optimal_schedule(
         plan.brg.graph,
         scene,
-        robot_s,
-        human_s,
+        plan.robot_s,
+        plan.human_s,
         min_gap_m=cfg.schedule.min_gap_m,
         time_limit_s=time_limit_s,
         incumbent=plan.schedule,

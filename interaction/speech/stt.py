@@ -348,14 +348,12 @@ class PocketsphinxStt(_Gate):
         key = (group, long)
         if key not in self._decoders:
             self._decoders[key] = [
-                self._decoder_with(self._pocketsphinx, wip, self._groups[group], bestpath=not long)
+                self._decoder_with(wip, self._groups[group], bestpath=not long)
                 for wip in self._wips
             ]
         return self._decoders[key]
 
-    def _decoder_with(
-        self, pocketsphinx: Any, wip: float, adapt: dict[str, str], *, bestpath: bool
-    ) -> Any:
+    def _decoder_with(self, wip: float, adapt: dict[str, str], *, bestpath: bool) -> Any:
         extra: dict[str, str] = {}
         if adapt:
             extra = {
@@ -363,7 +361,7 @@ class PocketsphinxStt(_Gate):
                 "warp_params": adapt["warp_params"],
                 "mllr": str(_ADAPT_DIR / adapt["mllr"]),
             }
-        d = pocketsphinx.Decoder(
+        d = self._pocketsphinx.Decoder(
             lm=None,
             loglevel="FATAL",
             maxhmmpf=self.config.max_hmm_per_frame,

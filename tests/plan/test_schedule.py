@@ -19,6 +19,7 @@ from plan.schedule import (
     ScheduleConfig,
     ScheduleError,
     ideal_parallel_bound_s,
+    rule_violations,
     schedule_clearing,
     schedule_fixed,
     x_gap_m,
@@ -50,18 +51,8 @@ def columns_scene(
 def check_rules(
     s: Schedule, deps: dict[int, tuple[int, ...]], scene: Scene, min_gap_m: float
 ) -> None:
-    end = {t.box: t.end_s for t in s.tasks}
-    start = {t.box: t.start_s for t in s.tasks}
-    for b, supporters in deps.items():
-        for d in supporters:
-            assert end[b] <= start[d] + 1e-9, f"box {d} removed while box {b} still rested on it"
-    robot = [t for t in s.tasks if t.agent == "robot"]
-    human = [t for t in s.tasks if t.agent == "human"]
-    for r in robot:
-        for h in human:
-            if r.start_s < h.end_s - 1e-9 and h.start_s < r.end_s - 1e-9:
-                gap = x_gap_m(scene.box(r.box).extent_x(), scene.box(h.box).extent_x())
-                assert gap >= min_gap_m, f"robot on {r.box} and person on {h.box} side by side"
+    """Precedence, separation and one box at a time per agent (``rule_violations``)."""
+    assert rule_violations(s, build_graph(deps), scene, min_gap_m) == []
 
 
 def test_schedules_respect_precedence_and_separation() -> None:
