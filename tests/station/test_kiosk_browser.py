@@ -85,6 +85,32 @@ def log_in(page: Any, name: str) -> None:
     page.wait_for_selector("body.main.ready")
 
 
+def shows_task(page: Any, task: dict[str, Any]) -> bool:
+    """The page shows the server's current task (not one from an older poll)."""
+    return f"box {task['box']} " in (page.text_content("#task") or "")
+
+
+def what_is_shown(page: Any, station: Any, clicked: dict[str, Any] | None) -> str:
+    """The page's task and messages beside the station's, for a failure message."""
+    now = station.snapshot()
+    said = [d["text"] for d in now.dialogue[-4:]]
+    notes = page.locator(".msg.system").all_inner_texts()[-3:]
+    return (
+        f"clicked with the server at {clicked}, now {now.task} (tip {now.tip!r}); "
+        f"page shows {page.text_content('#task')!r}, page notes {notes}, dialogue {said}"
+    )
+
+
+def press_done(page: Any, station: Any, task: dict[str, Any]) -> None:
+    """Press Done for the task the page shows; that task must end (the person's next
+    task may begin in the same tick, so "no task" is not the test)."""
+    page.click("#done")
+    try:
+        until(lambda: station.snapshot().task != task, 5, "the task to end")
+    except AssertionError as e:
+        raise AssertionError(f"{e}: {what_is_shown(page, station, task)}") from e
+
+
 def stop_and_resume(page: Any, station: Any) -> None:
     """STOP while the arm moves; an operator cannot resume, a supervisor can."""
     arm = station.cell.rig.arm
@@ -139,12 +165,11 @@ def test_a_shift_at_the_kiosk(server: KioskServer, browser: Any) -> None:
             # Asked again (a plan after the resume or after a replan): accept it.
             answered = max(d["seq"] for d in snap.dialogue if d["kind"] == "asked")
             page.click("[data-say='yes']")
-        elif snap.task is not None and page.is_enabled("#done"):
+        elif snap.task is not None and shows_task(page, snap.task) and page.is_enabled("#done"):
             if done == 0:
                 shot(page, "05-person-task")
-            page.click("#done")
+            press_done(page, station, snap.task)
             done += 1
-            until(lambda: station.snapshot().task is None, 5, "the task to end")
         said = [d["text"] for d in snap.dialogue if d["source"] == "robot"]
         if stopped and done and any("clear" in t and "shelf is" in t for t in said):
             break
@@ -210,3 +235,48 @@ def test_push_to_talk_sends_speech_to_the_tree(
     assert any("what are you doing" in t for t in new), new
     heard = [d for d in server.station.snapshot().dialogue if d["kind"] == "heard"]
     assert any(d["source"] == "speech" and d["text"] == "what are you doing" for d in heard)
+
+
+def test_done_is_offered_once_per_task(server: KioskServer, browser: Any) -> None:
+    """A late poll that still shows the task just answered must not offer Done again.
+
+    The page talks to the real server; only the task in ``/api/state`` is set by the
+    test, and ``/api/task/done`` is answered by the test (so the shift is not touched).
+    """
+    import json
+
+    task: dict[str, Any] = {"kind": "extract", "box": 2, "since_s": 1.0}
+    polls: list[int] = []
+    answered: list[dict[str, Any]] = []
+
+    def state(route: Any) -> None:
+        body = route.fetch().json()
+        body["task"] = dict(task)
+        polls.append(1)
+        route.fulfill(status=200, content_type="application/json", body=json.dumps(body))
+
+    def done(route: Any) -> None:
+        answered.append(json.loads(route.request.post_data or "{}"))
+        route.fulfill(
+            status=200,
+            content_type="application/json",
+            body=json.dumps({"ok": True, "message": "done"}),
+        )
+
+    page = browser.new_page(viewport={"width": 1280, "height": 800})
+    page.route("**/api/state", state)
+    page.route("**/api/task/done", done)
+    page.goto(server.url + "/login")
+    log_in(page, "operator")
+    until(lambda: page.is_enabled("#done"), 10, "Done for box 2")
+    page.click("#done")
+    # Sync Playwright runs route handlers only inside its own calls: wait in the page.
+    until(lambda: page.wait_for_timeout(50) or len(answered) == 1, 5, "the Done request")
+    seen = len(polls)
+    until(lambda: page.wait_for_timeout(50) or len(polls) >= seen + 3, 10, "three more polls")
+    assert shows_task(page, task), "the page stopped showing box 2"
+    assert page.is_disabled("#done"), "Done was offered again for the task just answered"
+    task.update(box=4, since_s=5.0)  # the next task
+    until(lambda: page.is_enabled("#done") and shows_task(page, task), 10, "Done for box 4")
+    assert answered == [{"box": 2}]
+    page.close()

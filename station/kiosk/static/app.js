@@ -6,6 +6,9 @@ let lastSeq = 0;
 let played = 0;
 let soundOn = true;
 let currentTask = null;
+// The task the person last answered (Done / Can't): its buttons stay off until the
+// server shows another task, so a late poll cannot offer the same task twice.
+let answeredTask = null;
 const audioQueue = [];
 let audioBusy = false;
 
@@ -106,9 +109,13 @@ function renderStop(s) {
   $("resume-form").hidden = role === "supervisor";
 }
 
+function sameTask(a, b) {
+  return !!a && !!b && a.kind === b.kind && a.box === b.box && a.since_s === b.since_s;
+}
+
 function renderTask(s) {
   const t = s.task;
-  currentTask = t;
+  currentTask = sameTask(t, answeredTask) ? null : t;
   if (t) {
     $("task").textContent = (t.kind === "hold" ? "Hold box " : "Take box ") + t.box +
       (t.kind === "hold" ? " and keep holding it" : " off the shelf");
@@ -116,8 +123,8 @@ function renderTask(s) {
     $("task").textContent = "Nothing for you now.";
   }
   $("task").classList.toggle("active", !!t);
-  $("done").disabled = !t;
-  $("cant").disabled = !t;
+  $("done").disabled = !currentTask;
+  $("cant").disabled = !currentTask;
   const ol = $("steps");
   ol.replaceChildren();
   for (const p of s.person_steps) {
@@ -266,14 +273,22 @@ $("resume-form").addEventListener("submit", async (ev) => {
 for (const [id, path] of [["done", "/api/task/done"], ["cant", "/api/task/cant"]]) {
   $(id).addEventListener("click", async () => {
     if (!currentTask) return;
-    const box = currentTask.box;
+    const task = currentTask;
+    const box = task.box;
+    answeredTask = task;
+    currentTask = null;
+    $("done").disabled = true;
+    $("cant").disabled = true;
     try {
       await api(path, { box });
       if (id === "cant") {
         flash("You can't do box " + box + ". If the robot keeps waiting, press STOP; " +
           "a supervisor resumes and it plans again.");
       }
-    } catch (e) { flash(e.message); }
+    } catch (e) {
+      answeredTask = null; // not taken: the next poll offers the buttons again
+      flash(e.message);
+    }
   });
 }
 $("logout").addEventListener("click", async () => {
