@@ -23,7 +23,11 @@ from interaction.resolver import Point
 from interaction.types import Intent
 from sim.scene import Scene, SceneError
 
-CASE_FILES = {"cases": "grounding_cases.jsonl", "heldout": "grounding_heldout.jsonl"}
+CASE_FILES = {
+    "cases": "grounding_cases.jsonl",
+    "heldout": "grounding_heldout.jsonl",
+    "blind": "grounding_blind.jsonl",
+}
 
 
 def data_path(name: str) -> Path:

@@ -562,6 +562,7 @@ class Normalised:
         plain: the corrected words before fillers, phrases and synonyms (for question forms).
         n_words: alphabetic words in the input (before fillers were dropped).
         n_unknown: words neither in the vocabulary nor one typo away from it.
+        n_corrected: words taken for a typo of a vocabulary word (and replaced by it).
         too_long: the input was longer than :data:`MAX_CHARS` and was not parsed.
     """
 
@@ -570,6 +571,7 @@ class Normalised:
     n_words: int
     n_unknown: int
     too_long: bool = False
+    n_corrected: int = 0
 
     @property
     def text(self) -> str:
@@ -731,7 +733,7 @@ def normalise(text: str) -> Normalised:
         return Normalised(tokens=(), plain="", n_words=0, n_unknown=0, too_long=True)
     words = _split(_clean(text))
     n_words = sum(1 for w in words if not w.isdigit())
-    n_unknown = 0
+    n_unknown = n_corrected = 0
     fixed: list[str] = []
     for w in words:
         m = _ORDINAL_DIGITS.match(w)
@@ -746,6 +748,7 @@ def normalise(text: str) -> Normalised:
             n_unknown += 1
             fixed.append(w)
         else:
+            n_corrected += c != w
             fixed.append(c)
     plain = " ".join(fixed)
     fixed = _merge_phrases(_drop_phrases(fixed))
@@ -758,4 +761,10 @@ def normalise(text: str) -> Normalised:
             tokens.append("ord" + _ORDINAL_WORDS[w])
             continue
         tokens.append(SYNONYMS.get(w, w))
-    return Normalised(tokens=tuple(tokens), plain=plain, n_words=n_words, n_unknown=n_unknown)
+    return Normalised(
+        tokens=tuple(tokens),
+        plain=plain,
+        n_words=n_words,
+        n_unknown=n_unknown,
+        n_corrected=n_corrected,
+    )

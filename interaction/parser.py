@@ -179,6 +179,8 @@ _COLOURS = frozenset(COLORS) | OTHER_COLOURS
 _EXTRACT_VERBS = frozenset({"take", "clear"})
 _HOLD_VERBS = frozenset({"hold"})
 _POSITION_WORDS = frozenset({"left", "right", "top", "bottom", "center", "middle"})
+#: Words that say a box is meant (a bare description needs one when words are unknown).
+_BOX_WORDS = frozenset({"box", "boxes", "one", "ones", "this", "that", "it", "them"})
 _PLACE_NOUNS = frozenset({"side", "end", "row", "column", "shelf", "corner", "edge"})
 _NP_START = frozenset(
     {"box", "number", "id", "this", "that", "it", "one", "the", "a", "an", "here", "there"}
@@ -322,9 +324,11 @@ def parse(text: str) -> Parsed:
         return Parsed(intent=Intent.CLEAR, normalised=norm)
 
     ref, _n_unparsed = _parse_ref(ref_toks, 0)
+    names_a_box = bool(_BOX_WORDS & set(ref_toks)) or bool(ref.ids)
+    if "help" in toks and not ref.has_constraints() and not names_a_box:
+        # "I need some help here": "here" is a place, not a box.
+        return Parsed(intent=Intent.HELP, normalised=norm)
     if ref.is_empty():
-        if "help" in toks:
-            return Parsed(intent=Intent.HELP, normalised=norm)
         if "status" in toks:
             return Parsed(intent=Intent.STATUS, status_topic="doing", normalised=norm)
         if verb is not None:
@@ -346,6 +350,12 @@ def parse(text: str) -> Parsed:
         return Parsed(intent=Intent.STABILISE, ref=ref, normalised=norm)
     if verb is not None:
         return Parsed(intent=Intent.EXTRACT, ref=ref, normalised=norm)
+    if lead is None and not names_a_box and norm.n_unknown and norm.n_corrected:
+        # "make me a cup of tea" ("tea" -> "teal"): words it does not know, a word it
+        # guessed, and nothing about a box or a request: not a description of a box.
+        return Parsed(
+            intent=Intent.UNKNOWN, understood=False, reason="unknown words", normalised=norm
+        )
     return Parsed(intent=None, ref=ref, normalised=norm)
 
 
@@ -408,6 +418,8 @@ def _relation_kind(toks: list[str], i: int) -> RelationKind | None:
             return None  # "the next box" (status) or "next one"
         return _RELATION_WORDS[t]
     if t == "on":
+        if i and toks[i - 1] == "label" and nxt in ("it", "them"):
+            return None  # "the box with a sticker on it": the sticker is on the box
         if nxt in _POSITION_WORDS or nxt in _PLACE_NOUNS:
             return None
         if nxt in ("the", "a") and (nxt2 in _POSITION_WORDS or nxt2 in _PLACE_NOUNS):

@@ -10,7 +10,7 @@ one box is the target; none or several make a clarifying question.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from interaction import spatial
@@ -106,13 +106,13 @@ def _filter(
     if ref.size is not None:
         pool = _by_size(pool, ref.size)
     if ref.ordinal is not None and ref.ordinal.axis == "x":
-        pool = _by_ordinal_x(pool, ref.ordinal)
+        pool = _counted(_by_ordinal_x, pool, scene, ref.ordinal)
         if not pool:
             return [], "column that far along"
     if ref.h is not None:
         pool = _by_h(pool, ref.h)
     if ref.ordinal is not None and ref.ordinal.axis == "z":
-        pool = _by_ordinal_z(pool, ref.ordinal)
+        pool = _counted(_by_ordinal_z, pool, scene, ref.ordinal)
         if not pool:
             return [], "box that high up"
     if ref.v is not None:
@@ -210,6 +210,19 @@ def _by_size(pool: list[Box], size: str) -> list[Box]:
         return groups[-1]
     middle = [b for g in groups[1:-1] for b in g]
     return middle or pool
+
+
+def _counted(
+    by: Callable[[list[Box], Ordinal], list[Box]], pool: list[Box], scene: Scene, o: Ordinal
+) -> list[Box]:
+    """The ordinal counted among the described boxes ("the second blue box from the
+    left"); if they do not reach that far, counted over the whole shelf and kept to the
+    described boxes ("the red box third from the left": the red one in column three)."""
+    picked = by(pool, o)
+    if picked or len(pool) == len(scene.boxes):
+        return picked
+    ids = {b.id for b in pool}
+    return [b for b in by(list(scene.boxes), o) if b.id in ids]
 
 
 def _by_ordinal_x(pool: list[Box], o: Ordinal) -> list[Box]:

@@ -46,7 +46,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
     eg = targets.add_parser("grounding", help="accuracy of grounding over a case file")
     eg.add_argument(
-        "cases", help="case file (JSON lines); 'cases' or 'heldout' for the shipped ones"
+        "cases",
+        help="case file (JSON lines); 'cases', 'heldout' or 'blind' for the shipped ones",
     )
     eg.add_argument(
         "--llm", action="store_true", help="LLM fallback for what the rules cannot parse"

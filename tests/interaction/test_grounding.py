@@ -14,7 +14,7 @@ from station.cli import main
 from tests.interaction.build_cases import SCENE_A
 
 
-@pytest.mark.parametrize("name", ["cases", "heldout"])
+@pytest.mark.parametrize("name", ["cases", "heldout", "blind"])
 def test_case_file_accuracy_is_at_least_95_percent(name: str) -> None:
     cases = load_cases(data_path(CASE_FILES[name]))
     result = evaluate_grounding(cases)
@@ -82,6 +82,35 @@ def test_follow_up_answers_resolve_against_pending_candidates() -> None:
     assert (g.intent, g.target) == (Intent.EXTRACT, 2)
     assert d.pending is None
     assert d.ground(SCENE_A, "hold it").target == 2
+
+
+def test_a_sticker_on_it_is_a_label_not_a_relation() -> None:
+    g = ground(SCENE_A, "the box with the sticker on it")
+    assert (g.intent, g.target) == (Intent.EXTRACT, 4)
+
+
+def test_ordinal_counts_described_boxes_then_falls_back_to_shelf_columns() -> None:
+    # Two blue boxes, in columns 1 and 3: "the second blue box" counts blue boxes.
+    assert ground(SCENE_A, "the second blue box from the left").target == 5
+    # One red box, in column 2: counting red boxes never reaches two, the shelf's does.
+    assert ground(SCENE_A, "the red box second from the left").target == 3
+    # No red box in column 3: still a question, not a guess.
+    assert ground(SCENE_A, "the red box third from the left").clarify
+
+
+def test_help_with_a_place_word_is_help_but_with_a_box_word_is_a_request() -> None:
+    assert ground(SCENE_A, "I need some help here").intent is Intent.HELP
+    g = ground(SCENE_A, "help me take this one")
+    assert (g.intent, g.ask_to_point) == (Intent.EXTRACT, True)
+
+
+def test_unknown_words_and_a_guessed_colour_are_not_a_description() -> None:
+    # "tea" is one letter from "teal", "cup" is unknown, nothing names a box.
+    g = ground(SCENE_A, "make me a cup of tea")
+    assert g.intent is Intent.UNKNOWN
+    # Typos in a description that names a box are still read as one.
+    g = ground(SCENE_A, "teh gren one")
+    assert (g.intent, g.target) == (Intent.EXTRACT, 4)
 
 
 def test_deictic_without_point_asks_to_point_then_point_resolves() -> None:
