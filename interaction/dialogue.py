@@ -62,6 +62,9 @@ class Dialogue:
         """Ground ``utterance``, answering a pending question when it is an answer."""
         parsed = parse(utterance)
         pending = self.pending
+        if pending is not None and parsed.normalised.tokens == ("right",):
+            # "Which one?" - "right": the right one, not "that is right".
+            parsed = parse("the right one")
         if pending is not None and _answers(parsed, pending, point):
             ref = parsed.ref or RefExpr(deictic=True)
             res = resolve(

@@ -27,6 +27,7 @@ CASE_FILES = {
     "cases": "grounding_cases.jsonl",
     "heldout": "grounding_heldout.jsonl",
     "blind": "grounding_blind.jsonl",
+    "blind2": "grounding_blind2.jsonl",
 }
 
 

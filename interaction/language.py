@@ -122,6 +122,10 @@ _syn("above", "atop", "over")
 _syn("next", "beside", "besides", "adjacent", "alongside", "near", "nearby", "touching")
 _syn(
     "take",
+    "pop",
+    "nab",
+    "snag",
+    "yank",
     "gimme",
     "grab",
     "pick",
@@ -149,7 +153,7 @@ _syn("stop", "halt", "freeze", "pause", "wait", "whoa", "woah", "emergency")
 _syn("cancel", "abort", "nevermind", "undo", "scrap")
 _syn("resume", "continue", "proceed", "unpause", "restart", "go")
 _syn("help", "assist", "commands", "instructions", "options", "manual")
-_syn("status", "progress", "update", "situation", "plan", "order", "sequence", "explain")
+_syn("status", "progress", "update", "situation", "plan", "explain")
 _syn("yes", "yeah", "yep", "yup", "yea", "sure", "affirmative", "correct", "okay", "ok", "aye")
 _syn("no", "nope", "nah", "negative", "wrong", "incorrect")
 _syn("this", "these")
@@ -426,6 +430,7 @@ _ORDINAL_WORDS: dict[str, str] = {
 _CONTRACTIONS = (
     (r"\bwhat's\b", "what is"),
     (r"\bwhats\b", "what is"),
+    (r"\b(whatcha|wotcha|watcha)\b", "what are you"),
     (r"\bwhere's\b", "where is"),
     (r"\bthat's\b", "that is"),
     (r"\bthats\b", "that is"),
@@ -467,10 +472,21 @@ PHRASES: dict[tuple[str, ...], tuple[str, ...]] = {
         "go get": "take",
         "hold on": "stop",
         "hang on": "stop",
+        "hold on to": "hold",
+        "hang on to": "hold",
+        "get a grip on": "hold",
+        "get a grip of": "hold",
+        "grip on": "hold",
+        "grip of": "hold",
+        "hang about": "stop",
+        "hold your horses": "stop",
         "do not move": "stop",
         "stand still": "stop",
         "stop moving": "stop",
         "carry on": "resume",
+        "crack on": "resume",
+        "where you left off": "resume",
+        "where we left off": "resume",
         "go on": "resume",
         "keep going": "resume",
         "go ahead": "resume",
@@ -478,6 +494,7 @@ PHRASES: dict[tuple[str, ...], tuple[str, ...]] = {
         "get going": "resume",
         "back to work": "resume",
         "never mind": "cancel",
+        "do not bother": "cancel",
         "forget it": "cancel",
         "forget that": "cancel",
         "forget about it": "cancel",
@@ -530,7 +547,8 @@ COMMON_WORDS = frozenset(
         "well fine thing think know see look like love hate make made put set let lot little "
         "more less most least same different new old big other again back away over under "
         "after before first last very too also only even still yet already soon later ever "
-        "who whom whose whats hello goodbye bye thanks thank please sorry excuse pardon"
+        "who whom whose whats hello goodbye bye thanks thank please sorry excuse pardon "
+        "order sequence crack horses absolutely definitely certainly bother grip"
     )
 )
 
@@ -547,10 +565,35 @@ VOCABULARY: frozenset[str] = frozenset(
     | {w for k in PHRASES for w in k}
     | COMMON_WORDS
 )
-_VOCAB_BY_LEN: dict[int, tuple[str, ...]] = {}
+#: Most edits a correction may make (words over five letters; shorter ones: one).
+_MAX_EDITS = 2
+
+
+def _deletes(word: str, n: int) -> set[str]:
+    """``word`` with up to ``n`` letters deleted (itself included)."""
+    out, frontier = {word}, {word}
+    for _ in range(n):
+        frontier = {w[:i] + w[i + 1 :] for w in frontier for i in range(len(w))}
+        out |= frontier
+    return out
+
+
+# Symmetric-delete index: a word within k edits (OSA) of a vocabulary word shares with
+# it a string reached by at most k deletions from each, so only those few words need
+# the exact distance.
+_BY_DELETE: dict[str, tuple[str, ...]] = {}
 for _w in sorted(VOCABULARY):
-    _VOCAB_BY_LEN.setdefault(len(_w), ())
-    _VOCAB_BY_LEN[len(_w)] = (*_VOCAB_BY_LEN[len(_w)], _w)
+    for _d in _deletes(_w, _MAX_EDITS):
+        _BY_DELETE[_d] = (*_BY_DELETE.get(_d, ()), _w)
+
+
+def _near(word: str, limit: int) -> list[str]:
+    """Vocabulary words that may be within ``limit`` edits of ``word``, shortest first,
+    then in alphabetical order (the order ties are broken in)."""
+    found: set[str] = set()
+    for d in _deletes(word, limit):
+        found.update(_BY_DELETE.get(d, ()))
+    return sorted(found, key=lambda w: (len(w), w))
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -635,23 +678,22 @@ def correct(word: str) -> str | None:
     short = len(word) <= 4
     best: list[str] = []
     best_d = limit + 1
-    for n in range(len(word) - limit, len(word) + limit + 1):
-        for cand in _VOCAB_BY_LEN.get(n, ()):
-            # Short number words are one letter from common words ("nice" -> "nine").
-            if len(cand) < 3:
-                continue
-            swapped = sorted(cand) == sorted(word)
-            # Short words are one letter from many real words ("tell" -> "well", "nice" ->
-            # "nine"): for them only a swap of two letters or one missing letter counts.
-            if short and not (swapped or (len(cand) == len(word) + 1 and _subsequence(word, cand))):
-                continue
-            if cand in _NUMBER_WORDS and len(cand) < 5 and not swapped:
-                continue
-            d = _osa(word, cand, limit)
-            if d < best_d:
-                best, best_d = [cand], d
-            elif d == best_d:
-                best.append(cand)
+    for cand in _near(word, limit):
+        # Short number words are one letter from common words ("nice" -> "nine").
+        if len(cand) < 3:
+            continue
+        swapped = sorted(cand) == sorted(word)
+        # Short words are one letter from many real words ("tell" -> "well", "nice" ->
+        # "nine"): for them only a swap of two letters or one missing letter counts.
+        if short and not (swapped or (len(cand) == len(word) + 1 and _subsequence(word, cand))):
+            continue
+        if cand in _NUMBER_WORDS and len(cand) < 5 and not swapped:
+            continue
+        d = _osa(word, cand, limit)
+        if d < best_d:
+            best, best_d = [cand], d
+        elif d == best_d:
+            best.append(cand)
     if best_d > limit:
         return None
     if len({SYNONYMS.get(c, c) for c in best}) > 1:

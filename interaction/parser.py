@@ -93,14 +93,16 @@ class Parsed:
 _HELP_RE = re.compile(
     r"\b(what (can|could) you do|what can i (say|ask|tell you)|what do you understand|"
     r"how (does this|do i|do you|does it) (work|use)|what are (the|your) (commands|options)|"
-    r"what (commands|words) do you|how do i talk to you)\b"
+    r"what (commands|words) do you|how do i talk to you|how (this|it) works?|"
+    r"how to use (this|it|you))\b"
 )
 _TODO_RE = re.compile(
     r"\b(what (should|do|must|shall|can|could) i (do|take|hold|grab|be doing)|"
     r"what is my (job|task|part|turn)|what do you (want|need) (me|from me)|"
     r"what (do|should) you want me|do you need (me|my help|help|anything)|"
     r"(how|where) can i help|is it my turn|what am i (supposed|meant) to do|"
-    r"what should we do|tell me what to do|which box should i|what would you like me to do)\b"
+    r"what should we do|tell me what to do|which box should i|what would you like me to do|"
+    r"(is there )?anything (i should|i can|i could|for me to|you want me to|you need me to))\b"
 )
 _WHY_RE = re.compile(
     r"\b(why|how come|what is the reason|what for|explain (the|your|that)|reason for)\b"
@@ -111,7 +113,8 @@ _DOING_RE = re.compile(
     r"what happens next|what are you going to do|where are you|are you (done|finished|busy|ok)|"
     r"what (is|are) you doing|status|progress|what next|which box (is|comes) next|"
     r"which (one|box) (are you|will you)|how (long|much|many)|what is left|what remains|"
-    r"what will you do|what now|what do you plan|what (box|one) is next)\b"
+    r"what will you do|what now|what do you plan|what (box|one) is next|"
+    r"(the|your|that|this|what) (order|sequence)|what you are (doing|up to|working on))\b"
 )
 _QUESTION_START = frozenset({"what", "why", "how", "which", "where", "when", "who", "whats"})
 
@@ -157,6 +160,12 @@ _NO_UTTERANCES = frozenset(
         "not that one",
         "not this one",
         "no way",
+        "absolutely not",
+        "definitely not",
+        "certainly not",
+        "of course not",
+        "not at all",
+        "no no",
         "do not",
         "not really",
         "neither",
@@ -313,7 +322,10 @@ def parse(text: str) -> Parsed:
         if tail in _YES_UTTERANCES or tail in _NO_UTTERANCES or not rest:
             return Parsed(intent=lead, normalised=norm)
 
+    rest = _drop_intensifiers(_cut_clause(rest))
     ref_toks, verb = _strip_verbs(rest)
+    if verb is None and _KEEP_FROM_FALLING.search(joined):
+        verb = "hold"  # "don't let box 6 fall": hold it
     all_boxes = bool(
         {"all", "everything"} & set(rest)
         or re.search(r"\bclear (the )?shelf\b", joined)
@@ -350,13 +362,45 @@ def parse(text: str) -> Parsed:
         return Parsed(intent=Intent.STABILISE, ref=ref, normalised=norm)
     if verb is not None:
         return Parsed(intent=Intent.EXTRACT, ref=ref, normalised=norm)
-    if lead is None and not names_a_box and norm.n_unknown and norm.n_corrected:
-        # "make me a cup of tea" ("tea" -> "teal"): words it does not know, a word it
-        # guessed, and nothing about a box or a request: not a description of a box.
+    if lead is None and not names_a_box and norm.n_unknown:
+        # "make me a cup of tea" ("tea" -> "teal"), "sweep the floor" ("floor" -> bottom):
+        # words it does not know and nothing that names a box or asks for one.
         return Parsed(
             intent=Intent.UNKNOWN, understood=False, reason="unknown words", normalised=norm
         )
     return Parsed(intent=None, ref=ref, normalised=norm)
+
+
+#: Words that end the description of the box: what follows is another clause
+#: ("hold the green box while I take the one under it").
+_CLAUSE_ENDS = frozenset({"while", "whilst", "until", "because", "so", "then", "and"})
+_KEEP_FROM_FALLING = re.compile(
+    r"\bdo not let\b.*\b(fall|falls|falling|drop|slip|tip|topple|slide|collapse)\b"
+)
+#: After "right" these make it "exactly" ("the one right at the top"), not a side.
+_AFTER_RIGHT_INTENSIFIER = frozenset({"at", "on", "in", "up", "down", "ontopof", "above"})
+
+
+def _cut_clause(toks: list[str]) -> list[str]:
+    for i, t in enumerate(toks):
+        if t in _CLAUSE_ENDS and i and i + 1 < len(toks) and toks[i + 1] in ("i", "you", "we"):
+            return toks[:i]
+    return toks
+
+
+def _drop_intensifiers(toks: list[str]) -> list[str]:
+    out = []
+    for i, t in enumerate(toks):
+        prev = toks[i - 1] if i else ""
+        nxt = toks[i + 1] if i + 1 < len(toks) else ""
+        if (
+            t == "right"
+            and nxt in _AFTER_RIGHT_INTENSIFIER
+            and prev not in _POSITION_WORDS | {"the", "to", "far", "very"}
+        ):
+            continue
+        out.append(t)
+    return out
 
 
 def _strip_verbs(toks: list[str]) -> tuple[list[str], str | None]:
@@ -380,6 +424,9 @@ def _strip_verbs(toks: list[str]) -> tuple[list[str], str | None]:
 
 def _parse_ref(toks: list[str], depth: int) -> tuple[RefExpr, int]:
     """A referring expression from tokens, and how many tokens meant nothing."""
+    reverse = _reverse_on(toks, depth)
+    if reverse is not None:
+        return reverse
     # Split at the first relation word that is followed by a description of a box.
     for i, t in enumerate(toks):
         kind = _relation_kind(toks, i)
@@ -395,6 +442,32 @@ def _parse_ref(toks: list[str], depth: int) -> tuple[RefExpr, int]:
         toks = [*toks[:i], _RELATION_AS_POSITION.get(t, t), *toks[i + 1 :]]
         break
     return _parse_head(toks)
+
+
+def _reverse_on(toks: list[str], depth: int) -> tuple[RefExpr, int] | None:
+    """The box another box sits on ("the one the grey box is sitting on").
+
+    The description ends in "on" (or "sitting on" ...) with nothing after it; the
+    head is the first noun phrase ("the one", "the box"), the anchor what lies between
+    it and "is" / "are".
+    """
+    if len(toks) < 4 or toks[-1] not in ("ontopof", "on") or depth >= _MAX_DEPTH:
+        return None
+    body = toks[:-1]
+    while body and body[-1] in ("is", "are", "was", "that", "which"):
+        body = body[:-1]
+    heads = [i for i, t in enumerate(body) if t in ("one", "box")]
+    if not heads:
+        return None
+    cut = heads[0] + 1
+    anchor_toks = [t for t in body[cut:] if t not in ("that", "which")]
+    if not anchor_toks:
+        return None
+    anchor, n_a = _parse_ref(anchor_toks, depth + 1)
+    if anchor.is_empty():
+        return None
+    head, n_h = _parse_head(body[:cut])
+    return replace(head, relation=Relation(kind="under", anchor=anchor)), n_h + n_a
 
 
 _RELATION_WORDS: dict[str, RelationKind] = {

@@ -14,7 +14,7 @@ from station.cli import main
 from tests.interaction.build_cases import SCENE_A
 
 
-@pytest.mark.parametrize("name", ["cases", "heldout", "blind"])
+@pytest.mark.parametrize("name", ["cases", "heldout", "blind", "blind2"])
 def test_case_file_accuracy_is_at_least_95_percent(name: str) -> None:
     cases = load_cases(data_path(CASE_FILES[name]))
     result = evaluate_grounding(cases)
@@ -111,6 +111,69 @@ def test_unknown_words_and_a_guessed_colour_are_not_a_description() -> None:
     # Typos in a description that names a box are still read as one.
     g = ground(SCENE_A, "teh gren one")
     assert (g.intent, g.target) == (Intent.EXTRACT, 4)
+
+
+def test_the_box_another_box_sits_on_is_the_one_under_it() -> None:
+    assert ground(SCENE_A, "the one the green box is sitting on").target == 3
+    assert ground(SCENE_A, "the box that the white box rests on").target == 5
+
+
+def test_a_second_clause_is_not_part_of_the_description() -> None:
+    g = ground(SCENE_A, "hold the green box while I take the one under it")
+    assert (g.intent, g.target) == (Intent.STABILISE, 4)
+
+
+def test_right_before_a_preposition_means_exactly_not_the_right_side() -> None:
+    # Two blue boxes: 2 on top at the left, 5 at the bottom right.
+    assert ground(SCENE_A, "the blue one right at the top").target == 2
+    assert ground(SCENE_A, "the blue one on the right").target == 5
+
+
+@pytest.mark.parametrize(
+    ("text", "intent", "target"),
+    [
+        ("don't let box 2 fall", Intent.STABILISE, 2),
+        ("hold on to the red box", Intent.STABILISE, 3),
+        ("get a grip on the green one", Intent.STABILISE, 4),
+        ("hold on", Intent.STOP, None),
+        ("hold your horses", Intent.STOP, None),
+        ("don't bother", Intent.CANCEL, None),
+        ("sweep the floor", Intent.UNKNOWN, None),
+        ("order me a pizza", Intent.UNKNOWN, None),
+        ("why this order", Intent.STATUS, None),
+    ],
+)
+def test_idioms_keep_their_meaning(text: str, intent: Intent, target: int | None) -> None:
+    g = ground(SCENE_A, text)
+    assert (g.intent, g.target) == (intent, target)
+
+
+def test_right_answers_which_one_as_a_side() -> None:
+    d = Dialogue()
+    assert d.ground(SCENE_A, "take the blue box").clarify
+    g = d.ground(SCENE_A, "right")
+    assert (g.intent, g.target) == (Intent.EXTRACT, 5)
+    # Without a pending question "right" is a yes.
+    assert ground(SCENE_A, "right").intent is Intent.YES
+
+
+def test_typo_correction_is_unchanged_by_the_index() -> None:
+    from interaction.language import correct
+
+    assert [correct(w) for w in ("teh", "bxo", "gren", "smal", "yelow", "numbr", "tkae")] == [
+        "the",
+        "box",
+        "green",
+        "small",
+        "yellow",
+        "number",
+        "take",
+    ]
+    # Known words stay themselves ("bother" is not "other"); far words give None.
+    assert correct("tell") == "tell"
+    assert correct("bother") == "bother"
+    assert correct("xylophone") is None
+    assert correct("puedes") is None
 
 
 def test_deictic_without_point_asks_to_point_then_point_resolves() -> None:
