@@ -28,6 +28,7 @@ CASE_FILES = {
     "heldout": "grounding_heldout.jsonl",
     "blind": "grounding_blind.jsonl",
     "blind2": "grounding_blind2.jsonl",
+    "blind3": "grounding_blind3.jsonl",
 }
 
 

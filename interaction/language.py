@@ -431,6 +431,11 @@ _CONTRACTIONS = (
     (r"\bwhat's\b", "what is"),
     (r"\bwhats\b", "what is"),
     (r"\b(whatcha|wotcha|watcha)\b", "what are you"),
+    # Text speak: "wat r u doing", "ur plan".
+    (r"\bwat\b", "what"),
+    (r"\br u\b", "are you"),
+    (r"\bu\b", "you"),
+    (r"\bur\b", "your"),
     (r"\bwhere's\b", "where is"),
     (r"\bthat's\b", "that is"),
     (r"\bthats\b", "that is"),
@@ -769,6 +774,22 @@ def _numbers(words: list[str]) -> list[str]:
     return out
 
 
+#: Verbs whose -ing forms are read as the verb ("steadying", "grabbing", "holding").
+_GERUND_VERBS = frozenset({"take", "hold", "clear", "stop", "resume", "cancel"})
+
+
+def _verb_of_gerund(word: str) -> str | None:
+    """The command verb of an -ing form ("steadying" -> hold, "grabbing" -> take)."""
+    if not word.endswith("ing") or len(word) < 6:
+        return None
+    stem = word[:-3]
+    for cand in (stem, stem + "e", stem[:-1]):  # steady-ing, remov-ing, grabb-ing
+        canonical = SYNONYMS.get(cand)
+        if canonical in _GERUND_VERBS:
+            return canonical
+    return None
+
+
 def normalise(text: str) -> Normalised:
     """Canonical tokens of ``text``; never raises on any string."""
     if len(text) > MAX_CHARS:
@@ -785,7 +806,8 @@ def normalise(text: str) -> Normalised:
         if w.isdigit():
             fixed.append(str(int(w)) if len(w) <= 6 else w)
             continue
-        c = correct(w)
+        # An -ing form of a command verb is a word, not a typo ("taking" is not "thing").
+        c = w if _verb_of_gerund(w) else correct(w)
         if c is None:
             n_unknown += 1
             fixed.append(w)
@@ -802,7 +824,7 @@ def normalise(text: str) -> Normalised:
         if w in _ORDINAL_WORDS:
             tokens.append("ord" + _ORDINAL_WORDS[w])
             continue
-        tokens.append(SYNONYMS.get(w, w))
+        tokens.append(SYNONYMS.get(w) or _verb_of_gerund(w) or w)
     return Normalised(
         tokens=tuple(tokens),
         plain=plain,

@@ -14,7 +14,7 @@ from station.cli import main
 from tests.interaction.build_cases import SCENE_A
 
 
-@pytest.mark.parametrize("name", ["cases", "heldout", "blind", "blind2"])
+@pytest.mark.parametrize("name", ["cases", "heldout", "blind", "blind2", "blind3"])
 def test_case_file_accuracy_is_at_least_95_percent(name: str) -> None:
     cases = load_cases(data_path(CASE_FILES[name]))
     result = evaluate_grounding(cases)
@@ -146,6 +146,24 @@ def test_right_before_a_preposition_means_exactly_not_the_right_side() -> None:
 def test_idioms_keep_their_meaning(text: str, intent: Intent, target: int | None) -> None:
     g = ground(SCENE_A, text)
     assert (g.intent, g.target) == (intent, target)
+
+
+@pytest.mark.parametrize(
+    ("text", "intent", "target"),
+    [
+        ("would you mind steadying box 2", Intent.STABILISE, 2),
+        ("could you be taking box 3", Intent.EXTRACT, 3),  # "taking" is not "thing"
+        ("lifting box 1 please", Intent.EXTRACT, 1),  # nor "sitting"
+        ("wat r u doing", Intent.STATUS, None),
+    ],
+)
+def test_verb_forms_and_text_speak(text: str, intent: Intent, target: int | None) -> None:
+    g = ground(SCENE_A, text)
+    assert (g.intent, g.target) == (intent, target)
+
+
+def test_the_box_holding_another_is_the_one_under_it() -> None:
+    assert ground(SCENE_A, "the box holding box 4").target == 3
 
 
 def test_right_answers_which_one_as_a_side() -> None:
