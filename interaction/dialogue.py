@@ -62,7 +62,13 @@ class Dialogue:
         """Ground ``utterance``, answering a pending question when it is an answer."""
         parsed = parse(utterance)
         pending = self.pending
-        if pending is not None and parsed.normalised.tokens == ("right",):
+        if (
+            pending is not None
+            and pending.candidates
+            and not pending.ask_to_point
+            and point is None
+            and parsed.normalised.tokens == ("right",)
+        ):
             # "Which one?" - "right": the right one, not "that is right".
             parsed = parse("the right one")
         if pending is not None and _answers(parsed, pending, point):
@@ -85,7 +91,7 @@ class Dialogue:
         return g
 
     def _update(self, g: Grounding) -> None:
-        if g.intent in TARGETED_INTENTS and g.target is None and g.question is not None:
+        if g.intent in TARGETED_INTENTS and g.target is None and g.question and g.candidates:
             self.pending = Pending(
                 intent=g.intent, candidates=g.candidates, ask_to_point=g.ask_to_point
             )

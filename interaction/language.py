@@ -122,7 +122,6 @@ _syn("above", "atop", "over")
 _syn("next", "beside", "besides", "adjacent", "alongside", "near", "nearby", "touching")
 _syn(
     "take",
-    "pop",
     "nab",
     "snag",
     "yank",
@@ -477,12 +476,10 @@ PHRASES: dict[tuple[str, ...], tuple[str, ...]] = {
         "go get": "take",
         "hold on": "stop",
         "hang on": "stop",
-        "hold on to": "hold",
-        "hang on to": "hold",
         "get a grip on": "hold",
         "get a grip of": "hold",
-        "grip on": "hold",
-        "grip of": "hold",
+        "keep a grip on": "hold",
+        "let go": "letgo",
         "hang about": "stop",
         "hold your horses": "stop",
         "do not move": "stop",
@@ -490,8 +487,8 @@ PHRASES: dict[tuple[str, ...], tuple[str, ...]] = {
         "stop moving": "stop",
         "carry on": "resume",
         "crack on": "resume",
-        "where you left off": "resume",
-        "where we left off": "resume",
+        "pick up where you left off": "resume",
+        "pick up where we left off": "resume",
         "go on": "resume",
         "keep going": "resume",
         "go ahead": "resume",
@@ -553,7 +550,8 @@ COMMON_WORDS = frozenset(
         "more less most least same different new old big other again back away over under "
         "after before first last very too also only even still yet already soon later ever "
         "who whom whose whats hello goodbye bye thanks thank please sorry excuse pardon "
-        "order sequence crack horses absolutely definitely certainly bother grip"
+        "order sequence crack horses absolutely definitely certainly bother corner edge "
+        "release loosen drop pop"
     )
 )
 
@@ -610,7 +608,6 @@ class Normalised:
         plain: the corrected words before fillers, phrases and synonyms (for question forms).
         n_words: alphabetic words in the input (before fillers were dropped).
         n_unknown: words neither in the vocabulary nor one typo away from it.
-        n_corrected: words taken for a typo of a vocabulary word (and replaced by it).
         too_long: the input was longer than :data:`MAX_CHARS` and was not parsed.
     """
 
@@ -619,7 +616,6 @@ class Normalised:
     n_words: int
     n_unknown: int
     too_long: bool = False
-    n_corrected: int = 0
 
     @property
     def text(self) -> str:
@@ -775,7 +771,27 @@ def _numbers(words: list[str]) -> list[str]:
 
 
 #: Verbs whose -ing forms are read as the verb ("steadying", "grabbing", "holding").
-_GERUND_VERBS = frozenset({"take", "hold", "clear", "stop", "resume", "cancel"})
+_GERUND_VERBS = frozenset({"take", "hold"})
+
+
+#: Words after which an -ing form is a request ("keep holding", "would you mind taking",
+#: "the box holding box 4"); after "is" / "are" it is a question, and left alone.
+_GERUND_FRAMES = frozenset({"keep", "mind", "start", "begin", "try", "box", "one", "that"})
+#: After "right", these make it "exactly" ("the one right at the top"), not a side ...
+_AFTER_RIGHT = frozenset({"at", "on", "in", "up", "down", "above", "over"})
+#: ... unless a side is being named ("on the right at the top", "far right on top").
+_BEFORE_SIDE_RIGHT = frozenset({"the", "to", "far", "very", "most", "top", "bottom", "on"})
+
+
+def _drop_intensifiers(words: list[str]) -> list[str]:
+    out = []
+    for i, w in enumerate(words):
+        prev = words[i - 1] if i else ""
+        nxt = words[i + 1] if i + 1 < len(words) else ""
+        if w == "right" and nxt in _AFTER_RIGHT and prev not in _BEFORE_SIDE_RIGHT:
+            continue
+        out.append(w)
+    return out
 
 
 def _verb_of_gerund(word: str) -> str | None:
@@ -796,9 +812,9 @@ def normalise(text: str) -> Normalised:
         return Normalised(tokens=(), plain="", n_words=0, n_unknown=0, too_long=True)
     words = _split(_clean(text))
     n_words = sum(1 for w in words if not w.isdigit())
-    n_unknown = n_corrected = 0
+    n_unknown = 0
     fixed: list[str] = []
-    for w in words:
+    for i, w in enumerate(words):
         m = _ORDINAL_DIGITS.match(w)
         if m:
             fixed.append("ord" + m.group(1))
@@ -806,16 +822,18 @@ def normalise(text: str) -> Normalised:
         if w.isdigit():
             fixed.append(str(int(w)) if len(w) <= 6 else w)
             continue
-        # An -ing form of a command verb is a word, not a typo ("taking" is not "thing").
-        c = w if _verb_of_gerund(w) else correct(w)
+        # After "would you mind", "keep" ... an -ing form of a command verb is that verb
+        # ("would you mind steadying box 2"); elsewhere ("who is taking box 2?") it is
+        # left to the typo correction like any other word.
+        verb = _verb_of_gerund(w) if i and words[i - 1] in _GERUND_FRAMES else None
+        c = verb or correct(w)
         if c is None:
             n_unknown += 1
             fixed.append(w)
         else:
-            n_corrected += c != w
             fixed.append(c)
     plain = " ".join(fixed)
-    fixed = _merge_phrases(_drop_phrases(fixed))
+    fixed = _merge_phrases(_drop_phrases(_drop_intensifiers(fixed)))
     fixed = _numbers(fixed)
     tokens: list[str] = []
     for w in fixed:
@@ -824,11 +842,10 @@ def normalise(text: str) -> Normalised:
         if w in _ORDINAL_WORDS:
             tokens.append("ord" + _ORDINAL_WORDS[w])
             continue
-        tokens.append(SYNONYMS.get(w) or _verb_of_gerund(w) or w)
+        tokens.append(SYNONYMS.get(w, w))
     return Normalised(
         tokens=tuple(tokens),
         plain=plain,
         n_words=n_words,
         n_unknown=n_unknown,
-        n_corrected=n_corrected,
     )

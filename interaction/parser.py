@@ -32,6 +32,9 @@ class Ordinal:
     k: int | None
     axis: Literal["x", "z"]
     side: Side
+    #: Said after the description, with its side ("the red box third from the left"):
+    #: a place on the shelf, so it may be counted over all columns.
+    of_shelf: bool = False
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -280,18 +283,25 @@ def parse(text: str) -> Parsed:
     toks = list(norm.tokens)
     if not toks:
         return Parsed(intent=Intent.UNKNOWN, understood=False, reason="empty", normalised=norm)
+    joined = " ".join(toks)
+    plain = norm.plain
+
+    # Safety first: a stop anywhere wins ("stop, what are you doing", "it is not
+    # stopping, stop"), in any language around it; only "don't stop ..." said as a
+    # request is not one. A resume said with a "not" ("don't carry on") is a stop.
+    dont_stop = bool(_DONT_STOP.match(joined))
+    if ("stop" in toks and not dont_stop) or _NEGATED_RESUME.search(joined):
+        return Parsed(intent=Intent.STOP, normalised=norm)
     if norm.n_unknown and norm.n_unknown * 2 >= max(norm.n_words, 1):
         return Parsed(
             intent=Intent.UNKNOWN, understood=False, reason="unknown words", normalised=norm
         )
-    joined = " ".join(toks)
-    plain = norm.plain
-
-    # Safety first: a stop anywhere wins ("stop, what are you doing").
-    if "stop" in toks and not re.search(r"\bnot stop\b", joined):
-        return Parsed(intent=Intent.STOP, normalised=norm)
-    if "cancel" in toks:
+    if "cancel" in toks or _NEGATED_MOTION.search(joined):
+        # "don't take box 3": whatever was meant, nothing moves for it.
         return Parsed(intent=Intent.CANCEL, normalised=norm)
+    if {"letgo", "release", "loosen", "drop"} & set(toks):
+        # "let go of box 3": releasing a hold is not a command the rules carry out.
+        return Parsed(intent=Intent.UNKNOWN, understood=False, reason="release", normalised=norm)
 
     if _HELP_RE.search(plain):
         return Parsed(intent=Intent.HELP, normalised=norm)
@@ -305,7 +315,7 @@ def parse(text: str) -> Parsed:
     if topic is not None:
         return Parsed(intent=Intent.STATUS, status_topic=topic, normalised=norm)
 
-    if "resume" in toks or re.search(r"\bnot stop\b", joined):
+    if "resume" in toks or dont_stop:
         return Parsed(intent=Intent.RESUME, normalised=norm)
 
     # Yes / no, alone or in front of a box description ("no, the left one").
@@ -322,17 +332,18 @@ def parse(text: str) -> Parsed:
         if tail in _YES_UTTERANCES or tail in _NO_UTTERANCES or not rest:
             return Parsed(intent=lead, normalised=norm)
 
-    rest = _drop_intensifiers(_cut_clause(rest))
+    rest = _cut_clause(rest)
+    joined_rest = " ".join(rest)
     ref_toks, verb = _strip_verbs(rest)
     if verb is None and _KEEP_FROM_FALLING.search(joined):
         verb = "hold"  # "don't let box 6 fall": hold it
     all_boxes = bool(
         {"all", "everything"} & set(rest)
-        or re.search(r"\bclear (the )?shelf\b", joined)
+        or re.search(r"\bclear (the )?shelf\b", joined_rest)
         or (verb == "clear" and not ref_toks)
-        or re.search(r"\bclear (it|them)\b", joined)
+        or re.search(r"\bclear (it|them)\b", joined_rest)
     )
-    if all_boxes and verb != "hold" and not re.search(r"\b(number|box) \d", joined):
+    if all_boxes and verb != "hold" and not re.search(r"\b(number|box) \d", joined_rest):
         return Parsed(intent=Intent.CLEAR, normalised=norm)
 
     ref, _n_unparsed = _parse_ref(ref_toks, 0)
@@ -371,36 +382,39 @@ def parse(text: str) -> Parsed:
     return Parsed(intent=None, ref=ref, normalised=norm)
 
 
+_DONT_STOP = re.compile(r"^(do not|never) stop\b")
+_NEGATED_RESUME = re.compile(r"\b(not|never) resume\b")
+_NEGATED_MOTION = re.compile(r"\b(do not|never|not) (take|hold|clear)\b")
+
 #: Words that end the description of the box: what follows is another clause
 #: ("hold the green box while I take the one under it").
-_CLAUSE_ENDS = frozenset({"while", "whilst", "until", "because", "so", "then", "and"})
+_CLAUSE_ENDS = frozenset({"while", "whilst", "until", "because", "so", "and"})
 _KEEP_FROM_FALLING = re.compile(
     r"\bdo not let\b.*\b(fall|falls|falling|drop|slip|tip|topple|slide|collapse)\b"
 )
-#: After "right" these make it "exactly" ("the one right at the top"), not a side.
-_AFTER_RIGHT_INTENSIFIER = frozenset({"at", "on", "in", "up", "down", "ontopof", "above"})
 
 
 def _cut_clause(toks: list[str]) -> list[str]:
+    """The clause that asks the robot, when two clauses are joined.
+
+    "... so you take box 4": the clause after "you" ("I'll hold box 2 while you take
+    box 1" asks for box 1); "hold box 4 while I take box 3": the clause before "I" /
+    "we", if it has a command verb and no "I" / "we" of its own. Otherwise all of it.
+    """
     for i, t in enumerate(toks):
-        if t in _CLAUSE_ENDS and i and i + 1 < len(toks) and toks[i + 1] in ("i", "you", "we"):
-            return toks[:i]
+        if not (t in _CLAUSE_ENDS and i and i + 1 < len(toks)):
+            continue
+        who = toks[i + 1]
+        head, tail = toks[:i], toks[i + 2 :]
+        if who == "you" and _has_verb(tail):
+            return tail
+        if who in ("i", "we"):
+            return head if _has_verb(head) and not {"i", "we"} & set(head) else toks
     return toks
 
 
-def _drop_intensifiers(toks: list[str]) -> list[str]:
-    out = []
-    for i, t in enumerate(toks):
-        prev = toks[i - 1] if i else ""
-        nxt = toks[i + 1] if i + 1 < len(toks) else ""
-        if (
-            t == "right"
-            and nxt in _AFTER_RIGHT_INTENSIFIER
-            and prev not in _POSITION_WORDS | {"the", "to", "far", "very"}
-        ):
-            continue
-        out.append(t)
-    return out
+def _has_verb(toks: list[str]) -> bool:
+    return any(w in _HOLD_VERBS or w in _EXTRACT_VERBS for w in toks)
 
 
 def _strip_verbs(toks: list[str]) -> tuple[list[str], str | None]:
@@ -453,6 +467,8 @@ def _reverse_on(toks: list[str], depth: int) -> tuple[RefExpr, int] | None:
     """
     if len(toks) < 4 or toks[-1] not in ("ontopof", "on") or depth >= _MAX_DEPTH:
         return None
+    if {"with", "has", "have"} & set(toks):
+        return None  # "the box with the sticker on": the sticker is on the box
     body = toks[:-1]
     while body and body[-1] in ("is", "are", "was", "that", "which"):
         body = body[:-1]
@@ -464,8 +480,8 @@ def _reverse_on(toks: list[str], depth: int) -> tuple[RefExpr, int] | None:
     if not anchor_toks:
         return None
     anchor, n_a = _parse_ref(anchor_toks, depth + 1)
-    if anchor.is_empty():
-        return None
+    if anchor.is_empty() or anchor == RefExpr(label=True):
+        return None  # "the box the sticker is on"
     head, n_h = _parse_head(body[:cut])
     return replace(head, relation=Relation(kind="under", anchor=anchor)), n_h + n_a
 
@@ -527,12 +543,12 @@ def _parse_head(toks: list[str]) -> tuple[RefExpr, int]:  # noqa: PLR0915 - one 
             k = int(t)
             after = toks[i + 1 : i + 4]
             if "from" in after and prev not in ("box", "number", "id"):
-                ordinal = _make_ordinal(k, side_word, toks)
+                ordinal = _after_noun(_make_ordinal(k, side_word, toks), toks[:i], side_word)
             else:
                 ids.append(k)
         elif t.startswith("ord") and (t[3:].isdigit() or t[3:] == "last"):
             k_or_none = None if t[3:] == "last" else int(t[3:])
-            ordinal = _make_ordinal(k_or_none, side_word, toks)
+            ordinal = _after_noun(_make_ordinal(k_or_none, side_word, toks), toks[:i], side_word)
         elif t in _COLOURS:
             colours.append(t)
         elif t == "label":
@@ -610,6 +626,11 @@ def _from_side(toks: list[str]) -> Side | None:
 def _is_from_side(toks: list[str], i: int) -> bool:
     before = toks[max(0, i - 2) : i]
     return "from" in before
+
+
+def _after_noun(o: Ordinal, before: list[str], side: Side | None) -> Ordinal:
+    named = any(t in ("box", "one", "label") or t in _COLOURS for t in before)
+    return replace(o, of_shelf=side is not None and named)
 
 
 def _make_ordinal(k: int | None, side: Side | None, toks: list[str]) -> Ordinal:

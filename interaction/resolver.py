@@ -216,10 +216,11 @@ def _counted(
     by: Callable[[list[Box], Ordinal], list[Box]], pool: list[Box], scene: Scene, o: Ordinal
 ) -> list[Box]:
     """The ordinal counted among the described boxes ("the second blue box from the
-    left"); if they do not reach that far, counted over the whole shelf and kept to the
-    described boxes ("the red box third from the left": the red one in column three)."""
+    left"); if they do not reach that far and the ordinal names a place on the shelf
+    (``of_shelf``), counted over the whole shelf and kept to the described boxes ("the
+    red box third from the left": the red one in column three)."""
     picked = by(pool, o)
-    if picked or len(pool) == len(scene.boxes):
+    if picked or not o.of_shelf or len(pool) == len(scene.boxes):
         return picked
     ids = {b.id for b in pool}
     return [b for b in by(list(scene.boxes), o) if b.id in ids]
@@ -248,6 +249,8 @@ def _by_ordinal_z(pool: list[Box], o: Ordinal) -> list[Box]:
 
 
 def _by_h(pool: list[Box], h: str) -> list[Box]:
+    if not pool:
+        return pool
     cols = spatial.columns(pool)
     if len(cols) == 1:
         if len(pool) <= 1:

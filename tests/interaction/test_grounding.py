@@ -13,12 +13,22 @@ from interaction.types import MOTION_INTENTS, Intent
 from station.cli import main
 from tests.interaction.build_cases import SCENE_A
 
+#: The cases each shipped file is known to miss: any other miss is a regression.
+KNOWN_MISSES = {
+    "cases": set(),
+    "heldout": set(),
+    "blind": {"whats on top of the red one"},  # a question, not a request
+    "blind2": {"stop the grey box from falling"},  # a stop anywhere wins, on purpose
+    "blind3": set(),
+}
+
 
 @pytest.mark.parametrize("name", ["cases", "heldout", "blind", "blind2", "blind3"])
 def test_case_file_accuracy_is_at_least_95_percent(name: str) -> None:
     cases = load_cases(data_path(CASE_FILES[name]))
     result = evaluate_grounding(cases)
     assert result["accuracy"] >= 0.95, result["failures"]
+    assert {f["utterance"] for f in result["failures"]} == KNOWN_MISSES[name]
     # Latency (target p95 <= 5 ms) is measured by `shelfmate eval grounding`, not asserted
     # here: a timed assertion fails on a busy machine without saying anything about the code.
     assert result["rules_latency_ms"]["p95"] > 0
@@ -133,7 +143,7 @@ def test_right_before_a_preposition_means_exactly_not_the_right_side() -> None:
     ("text", "intent", "target"),
     [
         ("don't let box 2 fall", Intent.STABILISE, 2),
-        ("hold on to the red box", Intent.STABILISE, 3),
+        ("hold on to the red box", Intent.STOP, None),  # "hold on" is a stop, always
         ("get a grip on the green one", Intent.STABILISE, 4),
         ("hold on", Intent.STOP, None),
         ("hold your horses", Intent.STOP, None),
@@ -164,6 +174,58 @@ def test_verb_forms_and_text_speak(text: str, intent: Intent, target: int | None
 
 def test_the_box_holding_another_is_the_one_under_it() -> None:
     assert ground(SCENE_A, "the box holding box 4").target == 3
+
+
+@pytest.mark.parametrize(
+    ("text", "intent"),
+    [
+        ("you are not stopping, stop", Intent.STOP),
+        ("it won't stop!", Intent.STOP),
+        ("stop, ¿qué haces?", Intent.STOP),
+        ("don't continue", Intent.STOP),
+        ("hold on to box 5", Intent.STOP),
+        ("don't take box 3", Intent.CANCEL),
+        ("don't clear the shelf", Intent.CANCEL),
+        ("let go of box 3", Intent.UNKNOWN),
+        ("release your grip on box 3", Intent.UNKNOWN),
+        ("who is taking box 2", Intent.UNKNOWN),
+        ("are you clearing the shelf", Intent.UNKNOWN),
+        ("we're waiting on the supervisor", Intent.UNKNOWN),
+        ("handing over to the next shift", Intent.UNKNOWN),
+    ],
+)
+def test_what_must_never_become_a_motion(text: str, intent: Intent) -> None:
+    assert ground(SCENE_A, text).intent is intent
+
+
+@pytest.mark.parametrize(
+    ("text", "target"),
+    [
+        ("I'll hold box 2 while you take box 1", 1),  # the robot's part: after "you"
+        ("box 2 is heavy so you take box 4", 4),
+        ("take box 3 and I will hold box 5", 3),  # the robot's part: before "I"
+        ("take the red box and I will take all the blue ones", 3),  # not a clear
+    ],
+)
+def test_of_two_clauses_the_robot_takes_its_own(text: str, target: int) -> None:
+    assert ground(SCENE_A, text).target == target
+
+
+def test_ordinal_over_the_shelf_only_for_a_place_after_the_noun() -> None:
+    # "the second red box" with one red box is a false premise: say so, do not guess.
+    g = ground(SCENE_A, "take the second red box")
+    assert (g.target, g.candidates) == (None, ())
+    assert ground(SCENE_A, "the box with a label on it").target == 4
+    assert ground(SCENE_A, "the box the sticker is on").target == 4
+
+
+def test_right_after_a_question_with_no_candidates_does_not_crash() -> None:
+    d = Dialogue()
+    g = d.ground(SCENE_A, "take the purple box")
+    assert g.question
+    assert not g.candidates
+    g = d.ground(SCENE_A, "right")
+    assert g.intent is Intent.YES
 
 
 def test_right_answers_which_one_as_a_side() -> None:

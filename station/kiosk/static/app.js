@@ -286,7 +286,9 @@ for (const [id, path] of [["done", "/api/task/done"], ["cant", "/api/task/cant"]
           "a supervisor resumes and it plans again.");
       }
     } catch (e) {
-      answeredTask = null; // not taken: the next poll offers the buttons again
+      // Not taken: the next poll offers the buttons again (unless a newer task was
+      // answered meanwhile).
+      if (answeredTask === task) answeredTask = null;
       flash(e.message);
     }
   });
