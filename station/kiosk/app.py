@@ -80,7 +80,10 @@ class ResumeIn(BaseModel):
 
 
 class TaskIn(BaseModel):
+    """Which task the person answers; the fields given must match the current task."""
+
     box: int | None = Field(default=None, ge=0, le=10_000)
+    kind: Literal["extract", "hold"] | None = None
 
 
 class Ack(BaseModel):
@@ -343,7 +346,11 @@ def create_app(  # noqa: PLR0915 (one closure per route)
 
     def _task(done: bool, body: TaskIn) -> Ack:
         try:
-            task = station.task_done(body.box) if done else station.task_cant(body.box)
+            task = (
+                station.task_done(body.box, body.kind)
+                if done
+                else station.task_cant(body.box, body.kind)
+            )
         except (HalError, StationError) as e:
             raise HTTPException(409, str(e)) from e
         verb = "done" if done else "not possible"

@@ -276,13 +276,13 @@ class LiveStation:
     def resume(self) -> None:
         self.cell.press_resume()
 
-    def task_done(self, box: int | None = None) -> OperatorTask:
-        return self._person(box, done=True)
+    def task_done(self, box: int | None = None, kind: str | None = None) -> OperatorTask:
+        return self._person(box, kind, done=True)
 
-    def task_cant(self, box: int | None = None) -> OperatorTask:
-        return self._person(box, done=False)
+    def task_cant(self, box: int | None = None, kind: str | None = None) -> OperatorTask:
+        return self._person(box, kind, done=False)
 
-    def _person(self, box: int | None, *, done: bool) -> OperatorTask:
+    def _person(self, box: int | None, kind: str | None, *, done: bool) -> OperatorTask:
         op = self.cell.rig.operator
         if not isinstance(op, SimOperator):
             raise StationError("the person's buttons need the simulated person")
@@ -291,6 +291,8 @@ class LiveStation:
             raise TaskRefused("there is no task for you right now")
         if box is not None and current.box_id != box:
             raise TaskRefused(f"your task is box {current.box_id}, not box {box}")
+        if kind is not None and current.kind != kind:
+            raise TaskRefused(f"your task is to {current.kind} box {current.box_id}, not {kind} it")
         return op.confirm() if done else op.refuse()
 
     # --- what the page shows -------------------------------------------------------------

@@ -217,6 +217,29 @@ def test_person_buttons_without_a_task_are_409(kiosk: tuple[LiveStation, TestCli
         assert client.post("/api/task/cant", json={"box": 1}, headers=csrf).status_code == 409
 
 
+def test_an_answer_for_another_task_is_409_and_leaves_it(
+    kiosk: tuple[LiveStation, TestClient],
+) -> None:
+    """Done / Can't name the task they answer (box and kind); a stale page's answer for
+    an earlier task is refused and the current task goes on."""
+    station, client = kiosk
+    csrf = login(client)
+    op = station.cell.rig.operator
+    box = sorted(op.runtime.world.box_ids())[0]
+    op.extract(box)
+    try:
+        for body in ({"box": box, "kind": "hold"}, {"box": box + 1, "kind": "extract"}):
+            r = client.post("/api/task/cant", json=body, headers=csrf)
+            assert r.status_code == 409, r.text
+            assert op.state().task is not None
+        r = client.post("/api/task/cant", json={"box": box, "kind": "extract"}, headers=csrf)
+        assert r.status_code == 200, r.text
+        assert op.state().task is None
+    finally:
+        if op.state().task is not None:
+            op.withdraw()
+
+
 def test_logs_list_the_recording_and_review_it(kiosk: tuple[LiveStation, TestClient]) -> None:
     _, client = kiosk
     login(client)

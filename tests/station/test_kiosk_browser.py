@@ -278,5 +278,5 @@ def test_done_is_offered_once_per_task(server: KioskServer, browser: Any) -> Non
     assert page.is_disabled("#done"), "Done was offered again for the task just answered"
     task.update(box=4, since_s=5.0)  # the next task
     until(lambda: page.is_enabled("#done") and shows_task(page, task), 10, "Done for box 4")
-    assert answered == [{"box": 2}]
+    assert answered == [{"box": 2, "kind": "extract"}]
     page.close()

@@ -280,7 +280,7 @@ for (const [id, path] of [["done", "/api/task/done"], ["cant", "/api/task/cant"]
     $("done").disabled = true;
     $("cant").disabled = true;
     try {
-      await api(path, { box });
+      await api(path, { box, kind: task.kind });
       if (id === "cant") {
         flash("You can't do box " + box + ". If the robot keeps waiting, press STOP; " +
           "a supervisor resumes and it plans again.");
