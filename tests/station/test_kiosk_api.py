@@ -11,6 +11,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from hal.errors import ConfigError
+from hal.sim.operator import SimOperator
 from station.kiosk.app import create_app, guarded
 from station.kiosk.config import (
     BindConfig,
@@ -225,6 +226,7 @@ def test_an_answer_for_another_task_is_409_and_leaves_it(
     station, client = kiosk
     csrf = login(client)
     op = station.cell.rig.operator
+    assert isinstance(op, SimOperator)
     box = sorted(op.runtime.world.box_ids())[0]
     op.extract(box)
     try:
