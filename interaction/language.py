@@ -136,7 +136,6 @@ _syn(
     "lift",
     "bring",
     "give",
-    "hand",
     "collect",
     "retrieve",
     "move",
@@ -150,7 +149,7 @@ _syn("clear", "empty", "unload", "clean", "strip")
 _syn("hold", "stabilise", "stabilize", "steady", "support", "brace", "secure", "prop", "keep")
 _syn("stop", "halt", "freeze", "pause", "wait", "whoa", "woah", "emergency")
 _syn("cancel", "abort", "nevermind", "undo", "scrap")
-_syn("resume", "continue", "proceed", "unpause", "restart", "go")
+_syn("resume", "continue", "proceed", "unpause", "restart")
 _syn("help", "assist", "commands", "instructions", "options", "manual")
 _syn("status", "progress", "update", "situation", "plan", "explain")
 _syn("yes", "yeah", "yep", "yup", "yea", "sure", "affirmative", "correct", "okay", "ok", "aye")
@@ -430,6 +429,10 @@ _CONTRACTIONS = (
     (r"\bwhat's\b", "what is"),
     (r"\bwhats\b", "what is"),
     (r"\b(whatcha|wotcha|watcha)\b", "what are you"),
+    # Typed without the apostrophe.
+    (r"\bim\b", "i am"),
+    (r"\bive\b", "i have"),
+    (r"\bill\b", "i will"),
     # Text speak: "wat r u doing", "ur plan".
     (r"\bwat\b", "what"),
     (r"\br u\b", "are you"),
@@ -471,6 +474,12 @@ PHRASES: dict[tuple[str, ...], tuple[str, ...]] = {
     tuple(k.split()): tuple(v.split())
     for k, v in {
         "pick up": "take",
+        "hand me": "take",
+        "keep away": "avoid",
+        "stay away": "avoid",
+        "keep clear": "avoid",
+        "steer clear": "avoid",
+        "hands off": "avoid",
         "lift up": "take",
         "go for": "take",
         "go get": "take",
@@ -486,6 +495,9 @@ PHRASES: dict[tuple[str, ...], tuple[str, ...]] = {
         "stand still": "stop",
         "stop moving": "stop",
         "carry on": "resume",
+        "go again": "resume",
+        "clean up": "clear",
+        "tidy up": "clear",
         "crack on": "resume",
         "pick up where you left off": "resume",
         "pick up where we left off": "resume",
@@ -551,7 +563,8 @@ COMMON_WORDS = frozenset(
         "after before first last very too also only even still yet already soon later ever "
         "who whom whose whats hello goodbye bye thanks thank please sorry excuse pardon "
         "order sequence crack horses absolutely definitely certainly bother corner edge "
-        "release loosen drop pop"
+        "release loosen drop pop hand hands reach teach beach hole lean leaning handle "
+        "danger careful touch leave ignore avoid watch enough ouch may might were had"
     )
 )
 
@@ -624,9 +637,19 @@ class Normalised:
 
 def _clean(text: str) -> str:
     text = unicodedata.normalize("NFKC", text)
-    # Control and format characters become spaces (a newline separates words).
-    text = "".join(" " if unicodedata.category(ch)[0] == "C" else ch for ch in text)
+    # Format characters (zero-width space ...) vanish ("st\u200bop" is "stop"); other
+    # control characters become spaces (a newline separates words).
+    text = "".join(
+        ""
+        if unicodedata.category(ch) == "Cf"
+        else " "
+        if unicodedata.category(ch)[0] == "C"
+        else ch
+        for ch in text
+    )
     text = text.lower().replace("\u2019", "'").replace("`", "'")
+    # Shouted letters: "stoooop", "STOPPPP" -> "stoop", "stopp" (then the typo correction).
+    text = re.sub(r"([a-z])\1{2,}", r"\1\1", text)
     for rx, rep in _CONTRACTION_RES:
         text = rx.sub(rep, text)
     text = re.sub(r"#\s*(\d)", r"number \1", text)
@@ -673,8 +696,8 @@ def correct(word: str) -> str | None:
     """The vocabulary word ``word`` is a small typo of, or None (also when two tie)."""
     if word in VOCABULARY:
         return word
-    if len(word) < 3 or not word.isascii() or not word.isalpha():
-        return None
+    if not 3 <= len(word) <= 20 or not word.isascii() or not word.isalpha():
+        return None  # no command word is longer than 20 letters
     limit = 1 if len(word) <= 5 else 2
     short = len(word) <= 4
     best: list[str] = []
@@ -776,11 +799,17 @@ _GERUND_VERBS = frozenset({"take", "hold"})
 
 #: Words after which an -ing form is a request ("keep holding", "would you mind taking",
 #: "the box holding box 4"); after "is" / "are" it is a question, and left alone.
-_GERUND_FRAMES = frozenset({"keep", "mind", "start", "begin", "try", "box", "one", "that"})
+_GERUND_FRAMES = frozenset({"keep", "mind", "start", "begin", "try"})
+#: ... and after these when a box is described next ("the box holding box 4", not "is that
+#: box holding up ok?").
+_NOUN_FRAMES = frozenset({"box", "one", "that"})
+_DESCRIPTION_START = frozenset({"the", "a", "box", "number", "this", "that", "it"})
 #: After "right", these make it "exactly" ("the one right at the top"), not a side ...
 _AFTER_RIGHT = frozenset({"at", "on", "in", "up", "down", "above", "over"})
 #: ... unless a side is being named ("on the right at the top", "far right on top").
-_BEFORE_SIDE_RIGHT = frozenset({"the", "to", "far", "very", "most", "top", "bottom", "on"})
+_BEFORE_SIDE_RIGHT = frozenset(
+    {"the", "to", "far", "very", "most", "on", "furthest", "farthest", "your", "my", "way"}
+)
 
 
 def _drop_intensifiers(words: list[str]) -> list[str]:
@@ -788,13 +817,14 @@ def _drop_intensifiers(words: list[str]) -> list[str]:
     for i, w in enumerate(words):
         prev = words[i - 1] if i else ""
         nxt = words[i + 1] if i + 1 < len(words) else ""
-        if w == "right" and nxt in _AFTER_RIGHT and prev not in _BEFORE_SIDE_RIGHT:
+        side_named = prev in _BEFORE_SIDE_RIGHT or SYNONYMS.get(prev) in ("top", "bottom")
+        if w == "right" and nxt in _AFTER_RIGHT and not side_named:
             continue
         out.append(w)
     return out
 
 
-def _verb_of_gerund(word: str) -> str | None:
+def verb_of_gerund(word: str) -> str | None:
     """The command verb of an -ing form ("steadying" -> hold, "grabbing" -> take)."""
     if not word.endswith("ing") or len(word) < 6:
         return None
@@ -806,12 +836,20 @@ def _verb_of_gerund(word: str) -> str | None:
     return None
 
 
+def is_int(word: str) -> bool:
+    """ASCII digits only: ``str.isdigit`` also accepts digits ``int`` cannot read ("\u2776")."""
+    return word.isascii() and word.isdigit()
+
+
 def normalise(text: str) -> Normalised:
     """Canonical tokens of ``text``; never raises on any string."""
     if len(text) > MAX_CHARS:
         return Normalised(tokens=(), plain="", n_words=0, n_unknown=0, too_long=True)
-    words = _split(_clean(text))
-    n_words = sum(1 for w in words if not w.isdigit())
+    cleaned = _clean(text)
+    if len(cleaned) > MAX_CHARS:  # NFKC can grow a string ("\u3389" is four letters)
+        return Normalised(tokens=(), plain="", n_words=0, n_unknown=0, too_long=True)
+    words = _split(cleaned)
+    n_words = sum(1 for w in words if not is_int(w))
     n_unknown = 0
     fixed: list[str] = []
     for i, w in enumerate(words):
@@ -819,14 +857,27 @@ def normalise(text: str) -> Normalised:
         if m:
             fixed.append("ord" + m.group(1))
             continue
-        if w.isdigit():
+        if is_int(w):
             fixed.append(str(int(w)) if len(w) <= 6 else w)
             continue
         # After "would you mind", "keep" ... an -ing form of a command verb is that verb
         # ("would you mind steadying box 2"); elsewhere ("who is taking box 2?") it is
         # left to the typo correction like any other word.
-        verb = _verb_of_gerund(w) if i and words[i - 1] in _GERUND_FRAMES else None
-        c = verb or correct(w)
+        nxt = words[i + 1] if i + 1 < len(words) else ""
+        framed = i and (
+            words[i - 1] in _GERUND_FRAMES
+            or (words[i - 1] in _NOUN_FRAMES and (nxt in _DESCRIPTION_START or is_int(nxt)))
+        )
+        gerund = verb_of_gerund(w)
+        if gerund and framed:
+            # "keep taking box 3" is "take box 3": the verb of the -ing form decides.
+            if words[i - 1] in _GERUND_FRAMES and fixed and fixed[-1] == words[i - 1]:
+                fixed.pop()
+            fixed.append(gerund)
+            continue
+        # Unframed, an -ing form of a command verb stays itself ("who is taking box 2"),
+        # never corrected into another word ("taking" is not "thing").
+        c = w if gerund else correct(w)
         if c is None:
             n_unknown += 1
             fixed.append(w)

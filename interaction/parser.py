@@ -12,7 +12,7 @@ import re
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
-from interaction.language import OTHER_COLOURS, Normalised, normalise
+from interaction.language import OTHER_COLOURS, Normalised, is_int, normalise, verb_of_gerund
 from interaction.types import Intent, StatusTopic
 from sim.scene import COLORS
 
@@ -114,6 +114,7 @@ _DOING_RE = re.compile(
     r"\b(what are you (doing|up to|working on|taking|picking|holding|planning)|"
     r"what is (going on|happening|next|the plan|your plan|the status|your status|the order)|"
     r"what happens next|what are you going to do|where are you|are you (done|finished|busy|ok)|"
+    r"is (everything|it|all) (ok|okay|alright|all right|fine|good)|"
     r"what (is|are) you doing|status|progress|what next|which box (is|comes) next|"
     r"which (one|box) (are you|will you)|how (long|much|many)|what is left|what remains|"
     r"what will you do|what now|what do you plan|what (box|one) is next|"
@@ -275,33 +276,60 @@ _IGNORED = frozenset(
 )
 
 
-def parse(text: str) -> Parsed:
-    """Parse one utterance; never raises."""
-    norm = normalise(text)
-    if norm.too_long:
-        return Parsed(intent=Intent.UNKNOWN, understood=False, reason="too long", normalised=norm)
-    toks = list(norm.tokens)
-    if not toks:
-        return Parsed(intent=Intent.UNKNOWN, understood=False, reason="empty", normalised=norm)
-    joined = " ".join(toks)
-    plain = norm.plain
-
+def _stop_cancel_or_release(norm: Normalised, toks: list[str], *, dont_stop: bool) -> Parsed | None:
+    """The checks that come before anything else: stop, unknown words, cancel, release."""
+    joined, plain = " ".join(toks), norm.plain
+    verbal = " ".join(verb_of_gerund(t) or t for t in toks)
+    negated = _NEGATED_MOTION.search(verbal)
     # Safety first: a stop anywhere wins ("stop, what are you doing", "it is not
     # stopping, stop"), in any language around it; only "don't stop ..." said as a
-    # request is not one. A resume said with a "not" ("don't carry on") is a stop.
-    dont_stop = bool(_DONT_STOP.match(joined))
-    if ("stop" in toks and not dont_stop) or _NEGATED_RESUME.search(joined):
+    # request is not one. A resume said with a "not" ("don't carry on"), a motion said
+    # with one ("don't take box 3", "no need to clear the shelf") or taken back ("take
+    # box 3, no, don't") is a stop too: nothing moves for it. The person's own "not"
+    # ("I don't want anything") is a cancel.
+    own = negated is not None and bool({"i", "we"} & set(verbal[: negated.start()].split()))
+    if (
+        ("stop" in toks and not dont_stop)
+        or _once(plain) in _STOP_UTTERANCES
+        or _NEGATED_RESUME.search(joined)
+        or (negated and not own)
+        or _TAKEN_BACK.search(joined)
+    ):
         return Parsed(intent=Intent.STOP, normalised=norm)
     if norm.n_unknown and norm.n_unknown * 2 >= max(norm.n_words, 1):
         return Parsed(
             intent=Intent.UNKNOWN, understood=False, reason="unknown words", normalised=norm
         )
-    if "cancel" in toks or _NEGATED_MOTION.search(joined):
-        # "don't take box 3": whatever was meant, nothing moves for it.
+    if own or "cancel" in toks or "forget" in toks:  # "forget box 3 for now"
         return Parsed(intent=Intent.CANCEL, normalised=norm)
-    if {"letgo", "release", "loosen", "drop"} & set(toks):
-        # "let go of box 3": releasing a hold is not a command the rules carry out.
+    if _RELEASE_WORDS & set(toks) or _LET_GO.search(plain):
+        # "let go of box 3", "keep away from box 3", "put box 3 down": not a command the
+        # rules carry out (and never a request for that box).
         return Parsed(intent=Intent.UNKNOWN, understood=False, reason="release", normalised=norm)
+    return None
+
+
+def _too_long_or_empty(norm: Normalised, text: str) -> Parsed:
+    if norm.too_long and _RAW_STOP.search(text.lower()):
+        # Not parsed, but a stop in it still counts.
+        return Parsed(intent=Intent.STOP, reason="too long", normalised=norm)
+    reason = "too long" if norm.too_long else "empty"
+    return Parsed(intent=Intent.UNKNOWN, understood=False, reason=reason, normalised=norm)
+
+
+def parse(text: str) -> Parsed:
+    """Parse one utterance; never raises."""
+    norm = normalise(text)
+    if norm.too_long or not norm.tokens:
+        return _too_long_or_empty(norm, text)
+    toks = list(norm.tokens)
+    joined = " ".join(toks)
+    plain = norm.plain
+
+    dont_stop = bool(_DONT_STOP.match(text.lower())) and toks.count("stop") == 1
+    early = _stop_cancel_or_release(norm, toks, dont_stop=dont_stop)
+    if early is not None:
+        return early
 
     if _HELP_RE.search(plain):
         return Parsed(intent=Intent.HELP, normalised=norm)
@@ -315,7 +343,12 @@ def parse(text: str) -> Parsed:
     if topic is not None:
         return Parsed(intent=Intent.STATUS, status_topic=topic, normalised=norm)
 
-    if "resume" in toks or dont_stop:
+    if (
+        dont_stop
+        or _once(plain) in _RESUME_UTTERANCES
+        or ("resume" in toks and _said_first(toks, "resume"))
+    ):
+        # Only as a request: "carry on", "ok, go on"; not "where did box 3 go".
         return Parsed(intent=Intent.RESUME, normalised=norm)
 
     # Yes / no, alone or in front of a box description ("no, the left one").
@@ -334,16 +367,22 @@ def parse(text: str) -> Parsed:
 
     rest = _cut_clause(rest)
     joined_rest = " ".join(rest)
+    if not rest or _NOT_A_REQUEST.match(joined_rest):
+        # "did you take box 3?", "I'll take box 3", "if you take box 3 ...": a question
+        # or the person's own action, not a request to the robot.
+        return Parsed(
+            intent=Intent.UNKNOWN, understood=False, reason="not a request", normalised=norm
+        )
     ref_toks, verb = _strip_verbs(rest)
     if verb is None and _KEEP_FROM_FALLING.search(joined):
         verb = "hold"  # "don't let box 6 fall": hold it
-    all_boxes = bool(
-        {"all", "everything"} & set(rest)
-        or re.search(r"\bclear (the )?shelf\b", joined_rest)
-        or (verb == "clear" and not ref_toks)
-        or re.search(r"\bclear (it|them)\b", joined_rest)
-    )
-    if all_boxes and verb != "hold" and not re.search(r"\b(number|box) \d", joined_rest):
+    if verb is not None and {"except", "but", "apart", "besides"} & set(rest):
+        # "take everything except box 3": the rules cannot carry out an exception.
+        return Parsed(intent=Intent.UNKNOWN, understood=False, reason="exception", normalised=norm)
+    if lead is None and _is_statement(rest):
+        # "box 3 is heavy", "the red box fell over": said about a box, not a request.
+        return Parsed(intent=Intent.UNKNOWN, understood=False, reason="statement", normalised=norm)
+    if verb in (None, "take", "clear") and _clears_all(rest, ref_toks, verb, joined_rest):
         return Parsed(intent=Intent.CLEAR, normalised=norm)
 
     ref, _n_unparsed = _parse_ref(ref_toks, 0)
@@ -382,9 +421,103 @@ def parse(text: str) -> Parsed:
     return Parsed(intent=None, ref=ref, normalised=norm)
 
 
-_DONT_STOP = re.compile(r"^(do not|never) stop\b")
+#: "don't stop" said as a request: at the start, nothing between the words, no other stop.
+_DONT_STOP = re.compile(r"^\W*(please\s+)?(don'?t|do\s+not)\s+stop\b")
+_RAW_STOP = re.compile(r"\b(stop|halt|freeze|emergency)\b")
 _NEGATED_RESUME = re.compile(r"\b(not|never) resume\b")
-_NEGATED_MOTION = re.compile(r"\b(do not|never|not) (take|hold|clear)\b")
+# ("need" is a take verb: "no need to" reads "no take to")
+_NEGATED_MOTION = re.compile(r"\b(not|never|no take to)( \w+){0,3} (take|hold|clear)\b")
+_TAKEN_BACK = re.compile(r"\b(take|hold|clear)\b.* (no|not|do not)$")
+_STOP_UTTERANCES = frozenset(
+    {
+        "hold up",
+        "hold it",
+        "hold it right there",
+        "hold it there",
+        "hold still",
+        "stay still",
+        "that is enough",
+        "enough",
+        "watch out",
+        "careful",
+        "danger",
+        "ouch",
+        "back up",
+        "slow down",
+        "not so fast",
+    }
+)
+#: "Go" alone is a resume only as the whole utterance ("where did box 3 go" is not one).
+_RESUME_UTTERANCES = frozenset({"go", "go go", "go now", "you can go", "ok go", "yes go"})
+_RELEASE_WORDS = frozenset({"letgo", "release", "loosen", "drop", "avoid", "touch", "leave"})
+_RELEASE_WORDS |= {"ignore", "put"}
+_LET_GO = re.compile(r"\blet( \w+){0,3} go\b")
+#: Openings of a question or of the person's own action (canonical tokens).
+_NOT_A_REQUEST = re.compile(
+    r"^(did|have|has|had|is|are|was|were|does|do (i|we)|should|shall|may|might|must|"
+    r"(can|could|may|should|shall) (i|we)(?! have\b)|if|what if|(i|we) (will|am|are|have|can|could|"
+    r"should|shall|may|might|must|do|did|would not)|let (me|us)|i do|my|our|his|her|their|"
+    r"what happens|(do you |you )?take me to)\b"
+)
+#: Words that may come before "carry on" / "resume" in a request ("ok, go on").
+_BEFORE_RESUME = frozenset({"yes", "no", "now", "you", "can", "and", "so", "right", "then"})
+_BEFORE_RESUME |= {"all", "good", "fine", "great", "alright", "thanks", "thank"}
+
+
+#: Finite verbs that make a sentence about a box a statement ("box 3 is heavy").
+_STATEMENT_VERBS = frozenset(
+    {"is", "are", "was", "were", "am", "has", "have", "had", "looks", "look", "fell", "falls"}
+    | {"stays", "stay", "took", "got", "seems", "feels", "went", "moved", "broke", "tipped"}
+)
+
+
+_ASKS_FOR = re.compile(r"^(can|could|may) (i|we) have\b")
+
+
+def _is_statement(toks: list[str]) -> bool:
+    """A finite verb that is not in a relative clause ("the box that is on top" is a
+    description) nor the reverse "on" ("the one the red box is sitting on")."""
+    if toks and toks[-1] in ("on", "ontopof"):
+        return False
+    if {"whichever", "whatever"} & set(toks) or _ASKS_FOR.match(" ".join(toks)):
+        return False  # "whichever one is highest up", "can I have box 11"
+    for i, t in enumerate(toks):
+        if t in _HOLD_VERBS or t in _EXTRACT_VERBS:
+            return False  # a command before any finite verb: "take the box that is red"
+        if t in _STATEMENT_VERBS and (i == 0 or toks[i - 1] not in ("that", "which", "who")):
+            return True  # "box 3 is heavy", "box 3 is empty" (empty = clear)
+    return False
+
+
+def _once(plain: str) -> str:
+    """A phrase said twice said once ("hold up hold up")."""
+    words = plain.split()
+    half = len(words) // 2
+    if half and len(words) % 2 == 0 and words[:half] == words[half:]:
+        return " ".join(words[:half])
+    return plain
+
+
+def _said_first(toks: list[str], word: str) -> bool:
+    """``word`` opens the utterance, after nothing but a few discourse words."""
+    i = toks.index(word)
+    return all(t in _BEFORE_RESUME for t in toks[:i])
+
+
+def _clears_all(rest: list[str], ref_toks: list[str], verb: str | None, joined: str) -> bool:
+    """A request to clear the whole shelf: a clear / take verb and the whole shelf as its
+    object, with nothing that narrows it ("take all the blue ones", "all but box 3")."""
+    if verb is None or {"except", "but", "apart", "besides"} & set(rest):
+        return False
+    if re.search(r"\b(number|box) \d", joined):
+        return False
+    whole = {"all", "everything", "box", "shelf", "the", "it", "them", "of", "on"}
+    objects = {"all", "everything", "box", "shelf", "it", "them"}
+    said_first = _said_first(rest, "clear") if "clear" in rest else False
+    if verb == "clear" and said_first and set(ref_toks) <= whole and objects & set(ref_toks):
+        return True  # "clear the shelf", "clear it all"; not "clear!", "all clear"
+    return verb == "take" and bool({"all", "everything"} & set(rest)) and set(ref_toks) <= whole
+
 
 #: Words that end the description of the box: what follows is another clause
 #: ("hold the green box while I take the one under it").
@@ -405,16 +538,22 @@ def _cut_clause(toks: list[str]) -> list[str]:
         if not (t in _CLAUSE_ENDS and i and i + 1 < len(toks)):
             continue
         who = toks[i + 1]
+        if who not in ("i", "you", "we"):
+            continue
         head, tail = toks[:i], toks[i + 2 :]
-        if who == "you" and _has_verb(tail):
+        if who == "you" and _verb_first(tail):
             return tail
-        if who in ("i", "we"):
-            return head if _has_verb(head) and not {"i", "we"} & set(head) else toks
+        # The other clause is the person's (or no command): the robot's part is the head,
+        # if it is not the person's too; else nothing is asked of the robot.
+        return head if not {"i", "we"} & set(head) else []
     return toks
 
 
-def _has_verb(toks: list[str]) -> bool:
-    return any(w in _HOLD_VERBS or w in _EXTRACT_VERBS for w in toks)
+def _verb_first(toks: list[str]) -> bool:
+    """A command verb right away, or after a modal ("you take box 1", "you can hold it")."""
+    modals = ("can", "could", "should", "will", "would", "must")
+    words = toks[1:] if toks and toks[0] in modals else toks
+    return bool(words) and (words[0] in _HOLD_VERBS or words[0] in _EXTRACT_VERBS)
 
 
 def _strip_verbs(toks: list[str]) -> tuple[list[str], str | None]:
@@ -515,7 +654,7 @@ def _relation_kind(toks: list[str], i: int) -> RelationKind | None:
             return None
         if nxt == "top":
             return None
-        if nxt in _NP_START or nxt.isdigit():
+        if nxt in _NP_START or is_int(nxt):
             return "on"
     return None
 
@@ -539,14 +678,14 @@ def _parse_head(toks: list[str]) -> tuple[RefExpr, int]:  # noqa: PLR0915 - one 
         t = toks[i]
         prev = toks[i - 1] if i else ""
         nxt = toks[i + 1] if i + 1 < n else ""
-        if t.isdigit():
+        if is_int(t):
             k = int(t)
             after = toks[i + 1 : i + 4]
             if "from" in after and prev not in ("box", "number", "id"):
                 ordinal = _after_noun(_make_ordinal(k, side_word, toks), toks[:i], side_word)
             else:
                 ids.append(k)
-        elif t.startswith("ord") and (t[3:].isdigit() or t[3:] == "last"):
+        elif t.startswith("ord") and (is_int(t[3:]) or t[3:] == "last"):
             k_or_none = None if t[3:] == "last" else int(t[3:])
             ordinal = _after_noun(_make_ordinal(k_or_none, side_word, toks), toks[:i], side_word)
         elif t in _COLOURS:

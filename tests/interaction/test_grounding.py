@@ -91,7 +91,9 @@ def test_follow_up_answers_resolve_against_pending_candidates() -> None:
     g = d.ground(SCENE_A, "the top one")
     assert (g.intent, g.target) == (Intent.EXTRACT, 2)
     assert d.pending is None
-    assert d.ground(SCENE_A, "hold it").target == 2
+    assert d.ground(SCENE_A, "hold it steady").target == 2
+    # "Hold it!" alone is the idiom: a stop.
+    assert d.ground(SCENE_A, "hold it").intent is Intent.STOP
 
 
 def test_a_sticker_on_it_is_a_label_not_a_relation() -> None:
@@ -184,8 +186,29 @@ def test_the_box_holding_another_is_the_one_under_it() -> None:
         ("stop, ¿qué haces?", Intent.STOP),
         ("don't continue", Intent.STOP),
         ("hold on to box 5", Intent.STOP),
-        ("don't take box 3", Intent.CANCEL),
-        ("don't clear the shelf", Intent.CANCEL),
+        ("don't take box 3", Intent.STOP),  # said while the arm reaches for it
+        ("don't clear the shelf", Intent.STOP),
+        ("no need to take box 3", Intent.STOP),
+        ("take box 3 no don't", Intent.STOP),
+        ("don't stop, wait", Intent.STOP),
+        ("never stop", Intent.STOP),
+        ("stoooop", Intent.STOP),
+        ("st\u200bop", Intent.STOP),
+        ("hold up", Intent.STOP),
+        ("stop " * 90, Intent.STOP),  # too long to parse, still a stop
+        ("where did box 3 go", Intent.UNKNOWN),
+        ("it keeps going", Intent.UNKNOWN),
+        ("all good?", Intent.UNKNOWN),
+        ("is everything ok", Intent.STATUS),
+        ("did you take all the boxes", Intent.UNKNOWN),
+        ("I'll take box 3", Intent.UNKNOWN),
+        ("you watch while I take box 3", Intent.UNKNOWN),
+        ("keep away from box 3", Intent.UNKNOWN),
+        ("my hand is on box 3", Intent.UNKNOWN),
+        ("can you reach the top one", Intent.EXTRACT),  # not "each": not a clear
+        ("put box 3 down", Intent.UNKNOWN),
+        ("if you take box 3 the stack will fall", Intent.UNKNOWN),
+        ("stop \u2776", Intent.STOP),  # a digit int() cannot read: no crash
         ("let go of box 3", Intent.UNKNOWN),
         ("release your grip on box 3", Intent.UNKNOWN),
         ("who is taking box 2", Intent.UNKNOWN),
