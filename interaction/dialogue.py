@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 from interaction import spatial
-from interaction.parser import Parsed, RefExpr, parse
+from interaction.parser import NOT_A_REQUEST_REASONS, Parsed, RefExpr, parse
 from interaction.resolver import Point, Resolution, resolve
 from interaction.types import TARGETED_INTENTS, Grounding, Intent
 from sim.scene import Scene
@@ -138,7 +138,8 @@ def ground_parsed(
 ) -> Grounding:
     """Ground what the parser made of ``utterance`` (LLM fallback when not understood)."""
     if not parsed.understood:
-        if llm is not None and parsed.reason not in ("empty", "too long"):
+        skip = {"empty", "too long"} | NOT_A_REQUEST_REASONS
+        if llm is not None and parsed.reason not in skip:
             from interaction.llm import llm_grounding
 
             g = llm_grounding(llm, scene, utterance, timeout_s=llm_timeout_s)
@@ -246,6 +247,11 @@ def _unknown_reply(parsed: Parsed) -> str:
         return "That is too long for me. Please say one short request, like: take box 3."
     if parsed.reason == "empty":
         return "I didn't hear anything. " + HELP_TEXT
+    if parsed.reason in NOT_A_REQUEST_REASONS:
+        return (
+            "I took that as a remark or a question, not a request, so I am not moving. "
+            "To ask me, say for example: take box 3."
+        )
     return "Sorry, I didn't understand that. " + HELP_TEXT
 
 

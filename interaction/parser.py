@@ -69,6 +69,13 @@ class RefExpr:
         return replace(self, deictic=False, pronoun=False) != RefExpr()
 
 
+#: Reasons for which the rules *decided* the text is not a request (a question, a remark,
+#: the person's own action, a release, an exception): the LLM is not asked to read one in.
+NOT_A_REQUEST_REASONS = frozenset(
+    {"not a request", "statement", "release", "exception", "question"}
+)
+
+
 @dataclass(frozen=True, kw_only=True)
 class Parsed:
     """What the rules made of an utterance.

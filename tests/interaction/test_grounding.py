@@ -221,6 +221,27 @@ def test_what_must_never_become_a_motion(text: str, intent: Intent) -> None:
     assert ground(SCENE_A, text).intent is intent
 
 
+class _EagerLlm:
+    """An LLM that reads every text as "take box 3" (to show when it is not asked)."""
+
+    calls = 0
+
+    def parse(self, utterance: str, scene: object, *, timeout_s: float) -> tuple[Intent, int]:
+        self.calls += 1
+        return Intent.EXTRACT, 3
+
+
+def test_the_llm_is_not_asked_to_read_a_request_into_a_remark() -> None:
+    llm = _EagerLlm()
+    g = ground(SCENE_A, "box 3 is heavy", llm=llm)  # type: ignore[arg-type]
+    assert g.intent is Intent.UNKNOWN
+    assert "not a request" in g.reply
+    assert llm.calls == 0
+    # What the rules cannot parse still goes to the LLM.
+    ground(SCENE_A, "the one coloured like the sky", llm=llm)  # type: ignore[arg-type]
+    assert llm.calls == 1
+
+
 @pytest.mark.parametrize(
     ("text", "target"),
     [
