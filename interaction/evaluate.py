@@ -29,6 +29,7 @@ CASE_FILES = {
     "blind": "grounding_blind.jsonl",
     "blind2": "grounding_blind2.jsonl",
     "blind3": "grounding_blind3.jsonl",
+    "blind4": "grounding_blind4.jsonl",
 }
 
 

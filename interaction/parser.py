@@ -570,8 +570,12 @@ def _strip_verbs(toks: list[str]) -> tuple[list[str], str | None]:
     for i, t in enumerate(toks):
         prev = toks[i - 1] if i else ""
         if t in _HOLD_VERBS or t in _EXTRACT_VERBS:
-            if prev in ("box", "one", "that", "which", "is", "are") and t == "hold":
-                out.append("under")  # "the box that holds box 3"
+            if (
+                prev in ("box", "one", "that", "which", "is", "are")
+                and t == "hold"
+                and i + 1 < len(toks)
+            ):
+                out.append("under")  # "the box that holds box 3" (not "hold this box steady")
                 continue
             if verb is None:
                 verb = "hold" if t in _HOLD_VERBS else t

@@ -47,7 +47,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     eg = targets.add_parser("grounding", help="accuracy of grounding over a case file")
     eg.add_argument(
         "cases",
-        help="case file (JSON lines): 'cases', 'heldout', 'blind', 'blind2', 'blind3' are shipped",
+        help="case file (JSON lines); shipped: cases, heldout, blind, blind2, blind3, blind4",
     )
     eg.add_argument(
         "--llm", action="store_true", help="LLM fallback for what the rules cannot parse"

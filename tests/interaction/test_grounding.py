@@ -20,10 +20,11 @@ KNOWN_MISSES = {
     "blind": {"whats on top of the red one"},  # a question, not a request
     "blind2": {"stop the grey box from falling"},  # a stop anywhere wins, on purpose
     "blind3": set(),
+    "blind4": set(),
 }
 
 
-@pytest.mark.parametrize("name", ["cases", "heldout", "blind", "blind2", "blind3"])
+@pytest.mark.parametrize("name", sorted(KNOWN_MISSES))
 def test_case_file_accuracy_is_at_least_95_percent(name: str) -> None:
     cases = load_cases(data_path(CASE_FILES[name]))
     result = evaluate_grounding(cases)
@@ -176,6 +177,10 @@ def test_verb_forms_and_text_speak(text: str, intent: Intent, target: int | None
 
 def test_the_box_holding_another_is_the_one_under_it() -> None:
     assert ground(SCENE_A, "the box holding box 4").target == 3
+    # A hold verb at the end is not "the box that holds ...": "hold this box steady".
+    g = ground(SCENE_A, "please hold box 4 steady")
+    assert (g.intent, g.target) == (Intent.STABILISE, 4)
+    assert ground(SCENE_A, "the blue one over on the right").target == 5  # "over" is not "above"
 
 
 @pytest.mark.parametrize(
