@@ -60,6 +60,8 @@ class RefExpr:
     deictic: bool = False
     pronoun: bool = False
     relation: Relation | None = None
+    #: "the blue one, not the big one": boxes this describes are left out.
+    exclude: RefExpr | None = None
 
     def is_empty(self) -> bool:
         return self == RefExpr()
@@ -392,7 +394,7 @@ def parse(text: str) -> Parsed:
     if verb in (None, "take", "clear") and _clears_all(rest, ref_toks, verb, joined_rest):
         return Parsed(intent=Intent.CLEAR, normalised=norm)
 
-    ref, _n_unparsed = _parse_ref(ref_toks, 0)
+    ref = _parse_with_exclusion(ref_toks)
     names_a_box = bool(_BOX_WORDS & set(ref_toks)) or bool(ref.ids)
     if "help" in toks and not ref.has_constraints() and not names_a_box:
         # "I need some help here": "here" is a place, not a box.
@@ -584,6 +586,36 @@ def _strip_verbs(toks: list[str]) -> tuple[list[str], str | None]:
     if verb == "clear":
         verb = "clear"
     return out, verb
+
+
+#: After "not", these start the description of a box to leave out.
+_EXCLUDED_START = frozenset({"the", "a", "that", "this", "box", "number"}) | _POSITION_WORDS
+_EXCLUDED_START |= {"on", "at", "in", "ontopof", "under"}
+_EXCLUDED_START |= {"small", "medium", "large"} | _COLOURS
+
+
+def _parse_with_exclusion(toks: list[str]) -> RefExpr:
+    """A description with a "not ..." in it: the boxes after "not" (up to their noun or
+    number) are left out ("take box 5 not box 3", "not that one, the red one")."""
+    for i, t in enumerate(toks):
+        nxt = toks[i + 1] if i + 1 < len(toks) else ""
+        if t != "not" or not (nxt in _EXCLUDED_START or is_int(nxt)):
+            continue
+        end = i + 1
+        while (
+            end < len(toks)
+            and not (toks[end] in ("one", "box") and end > i + 1)
+            and not (is_int(toks[end]))
+        ):
+            end += 1
+        end = min(end + 1, len(toks))
+        head = [w for w in toks[:i] if w not in ("is", "are")] + toks[end:]
+        excluded, _ = _parse_ref(toks[i + 1 : end], 0)
+        ref, _ = _parse_ref(head, 0)
+        if excluded.is_empty():
+            return ref
+        return replace(ref, exclude=excluded)
+    return _parse_ref(toks, 0)[0]
 
 
 def _parse_ref(toks: list[str], depth: int) -> tuple[RefExpr, int]:

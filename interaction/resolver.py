@@ -55,6 +55,13 @@ def resolve(
     if ref.pronoun and last_target is not None and last_target in scene.ids():
         return Resolution(candidates=(last_target,))
     boxes, missing = _filter(ref, scene, pool, point)
+    ex = ref.exclude
+    if boxes and ex is not None and (ex.has_constraints() or point is not None):
+        # Left out, judged among the boxes in question ("not the top one" of the two
+        # asked about; "the blue one, not the big one": the big boxes of the shelf).
+        left_out = {b.id for b in _filter(ex, scene, pool, point)[0]}
+        boxes = [b for b in boxes if b.id not in left_out]
+        missing = missing or "box other than that"
     if not boxes:
         return Resolution(candidates=(), missing=missing)
     if len(boxes) > 1 and point is not None:

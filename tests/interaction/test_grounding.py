@@ -277,6 +277,26 @@ def test_right_after_a_question_with_no_candidates_does_not_crash() -> None:
     assert g.intent is Intent.YES
 
 
+@pytest.mark.parametrize(
+    ("text", "target"),
+    [
+        ("take the blue one, not the big one", 2),
+        ("the small blue one not the large one", 2),
+        ("take box 5 not box 3", 5),
+        ("no not that one the red one", 3),  # a bare "that one" left out: nothing to leave
+    ],
+)
+def test_not_leaves_a_box_out(text: str, target: int) -> None:
+    assert ground(SCENE_A, text).target == target
+
+
+def test_not_in_an_answer_leaves_out_one_of_the_boxes_asked_about() -> None:
+    for answer, target in (("not the top one", 5), ("not box 5", 2), ("no, not the big one", 2)):
+        d = Dialogue()
+        assert d.ground(SCENE_A, "take the blue box").candidates == (2, 5)
+        assert d.ground(SCENE_A, answer).target == target, answer
+
+
 def test_right_answers_which_one_as_a_side() -> None:
     d = Dialogue()
     assert d.ground(SCENE_A, "take the blue box").clarify
