@@ -9,7 +9,7 @@ to it). The optional LLM fallback re-parses only what the rules could not.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 from interaction import spatial
@@ -70,7 +70,7 @@ class Dialogue:
             and parsed.normalised.tokens == ("right",)
         ):
             # "Which one?" - "right": the right one, not "that is right".
-            parsed = parse("the right one")
+            parsed = replace(parsed, intent=None, ref=RefExpr(h="right"))
         if pending is not None and _answers(parsed, pending, point):
             ref = parsed.ref or RefExpr(deictic=True)
             res = resolve(
@@ -126,6 +126,10 @@ def ground(
     )
 
 
+#: What the LLM is not asked about: nothing to read, or the rules decided it is no request.
+_NO_LLM_REASONS = frozenset({"empty", "too long"}) | NOT_A_REQUEST_REASONS
+
+
 def ground_parsed(
     parsed: Parsed,
     scene: Scene,
@@ -138,8 +142,7 @@ def ground_parsed(
 ) -> Grounding:
     """Ground what the parser made of ``utterance`` (LLM fallback when not understood)."""
     if not parsed.understood:
-        skip = {"empty", "too long"} | NOT_A_REQUEST_REASONS
-        if llm is not None and parsed.reason not in skip:
+        if llm is not None and parsed.reason not in _NO_LLM_REASONS:
             from interaction.llm import llm_grounding
 
             g = llm_grounding(llm, scene, utterance, timeout_s=llm_timeout_s)

@@ -701,7 +701,7 @@ def correct(word: str) -> str | None:
         return word
     if not 3 <= len(word) <= 20 or not word.isascii() or not word.isalpha():
         return None  # no command word is longer than 20 letters
-    limit = 1 if len(word) <= 5 else 2
+    limit = 1 if len(word) <= 5 else _MAX_EDITS
     short = len(word) <= 4
     best: list[str] = []
     best_d = limit + 1
@@ -827,6 +827,17 @@ def _drop_intensifiers(words: list[str]) -> list[str]:
     return out
 
 
+def _in_request_frame(words: list[str], i: int) -> bool:
+    """``words[i]`` follows "would you mind", "keep", "start" ... or "the box" with a box
+    described next: an -ing form there is a request, not a question."""
+    if i == 0:
+        return False
+    prev, nxt = words[i - 1], words[i + 1] if i + 1 < len(words) else ""
+    if prev in _GERUND_FRAMES:
+        return True
+    return prev in _NOUN_FRAMES and (nxt in _DESCRIPTION_START or is_int(nxt))
+
+
 def verb_of_gerund(word: str) -> str | None:
     """The command verb of an -ing form ("steadying" -> hold, "grabbing" -> take)."""
     if not word.endswith("ing") or len(word) < 6:
@@ -846,10 +857,8 @@ def is_int(word: str) -> bool:
 
 def normalise(text: str) -> Normalised:
     """Canonical tokens of ``text``; never raises on any string."""
-    if len(text) > MAX_CHARS:
-        return Normalised(tokens=(), plain="", n_words=0, n_unknown=0, too_long=True)
-    cleaned = _clean(text)
-    if len(cleaned) > MAX_CHARS:  # NFKC can grow a string ("\u3389" is four letters)
+    # Checked before and after cleaning: NFKC can grow a string ("\u3389" is four letters).
+    if len(text) > MAX_CHARS or len(cleaned := _clean(text)) > MAX_CHARS:
         return Normalised(tokens=(), plain="", n_words=0, n_unknown=0, too_long=True)
     words = _split(cleaned)
     n_words = sum(1 for w in words if not is_int(w))
@@ -863,16 +872,8 @@ def normalise(text: str) -> Normalised:
         if is_int(w):
             fixed.append(str(int(w)) if len(w) <= 6 else w)
             continue
-        # After "would you mind", "keep" ... an -ing form of a command verb is that verb
-        # ("would you mind steadying box 2"); elsewhere ("who is taking box 2?") it is
-        # left to the typo correction like any other word.
-        nxt = words[i + 1] if i + 1 < len(words) else ""
-        framed = i and (
-            words[i - 1] in _GERUND_FRAMES
-            or (words[i - 1] in _NOUN_FRAMES and (nxt in _DESCRIPTION_START or is_int(nxt)))
-        )
         gerund = verb_of_gerund(w)
-        if gerund and framed:
+        if gerund and _in_request_frame(words, i):
             # "keep taking box 3" is "take box 3": the verb of the -ing form decides.
             if words[i - 1] in _GERUND_FRAMES and fixed and fixed[-1] == words[i - 1]:
                 fixed.pop()
@@ -897,9 +898,4 @@ def normalise(text: str) -> Normalised:
             tokens.append("ord" + _ORDINAL_WORDS[w])
             continue
         tokens.append(SYNONYMS.get(w, w))
-    return Normalised(
-        tokens=tuple(tokens),
-        plain=plain,
-        n_words=n_words,
-        n_unknown=n_unknown,
-    )
+    return Normalised(tokens=tuple(tokens), plain=plain, n_words=n_words, n_unknown=n_unknown)

@@ -385,7 +385,7 @@ def parse(text: str) -> Parsed:
     ref_toks, verb = _strip_verbs(rest)
     if verb is None and _KEEP_FROM_FALLING.search(joined):
         verb = "hold"  # "don't let box 6 fall": hold it
-    if verb is not None and {"except", "but", "apart", "besides"} & set(rest):
+    if verb is not None and _EXCEPT_WORDS & set(rest):
         # "take everything except box 3": the rules cannot carry out an exception.
         return Parsed(intent=Intent.UNKNOWN, understood=False, reason="exception", normalised=norm)
     if lead is None and _is_statement(rest):
@@ -458,8 +458,10 @@ _STOP_UTTERANCES = frozenset(
 )
 #: "Go" alone is a resume only as the whole utterance ("where did box 3 go" is not one).
 _RESUME_UTTERANCES = frozenset({"go", "go go", "go now", "you can go", "ok go", "yes go"})
-_RELEASE_WORDS = frozenset({"letgo", "release", "loosen", "drop", "avoid", "touch", "leave"})
-_RELEASE_WORDS |= {"ignore", "put"}
+_RELEASE_WORDS = frozenset(
+    {"letgo", "release", "loosen", "drop", "avoid", "touch", "leave", "ignore", "put"}
+)
+_EXCEPT_WORDS = frozenset({"except", "but", "apart", "besides"})
 _LET_GO = re.compile(r"\blet( \w+){0,3} go\b")
 #: Openings of a question or of the person's own action (canonical tokens).
 _NOT_A_REQUEST = re.compile(
@@ -469,8 +471,10 @@ _NOT_A_REQUEST = re.compile(
     r"what happens|(do you |you )?take me to)\b"
 )
 #: Words that may come before "carry on" / "resume" in a request ("ok, go on").
-_BEFORE_RESUME = frozenset({"yes", "no", "now", "you", "can", "and", "so", "right", "then"})
-_BEFORE_RESUME |= {"all", "good", "fine", "great", "alright", "thanks", "thank"}
+_BEFORE_RESUME = frozenset(
+    {"yes", "no", "now", "you", "can", "and", "so", "right", "then"}
+    | {"all", "good", "fine", "great", "alright", "thanks", "thank"}
+)
 
 
 #: Finite verbs that make a sentence about a box a statement ("box 3 is heavy").
@@ -516,15 +520,13 @@ def _said_first(toks: list[str], word: str) -> bool:
 def _clears_all(rest: list[str], ref_toks: list[str], verb: str | None, joined: str) -> bool:
     """A request to clear the whole shelf: a clear / take verb and the whole shelf as its
     object, with nothing that narrows it ("take all the blue ones", "all but box 3")."""
-    if verb is None or {"except", "but", "apart", "besides"} & set(rest):
-        return False
-    if re.search(r"\b(number|box) \d", joined):
+    # (an exception, "all but box 3", was refused before: the rules cannot carry it out)
+    if verb is None or re.search(r"\b(number|box) \d", joined):
         return False
     whole = {"all", "everything", "box", "shelf", "the", "it", "them", "of", "on"}
     objects = {"all", "everything", "box", "shelf", "it", "them"}
-    said_first = _said_first(rest, "clear") if "clear" in rest else False
-    if verb == "clear" and said_first and set(ref_toks) <= whole and objects & set(ref_toks):
-        return True  # "clear the shelf", "clear it all"; not "clear!", "all clear"
+    if verb == "clear" and _said_first(rest, "clear") and set(ref_toks) <= whole:
+        return bool(objects & set(ref_toks))  # "clear the shelf"; not "clear!", "all clear"
     return verb == "take" and bool({"all", "everything"} & set(rest)) and set(ref_toks) <= whole
 
 
@@ -602,10 +604,8 @@ def _parse_with_exclusion(toks: list[str]) -> RefExpr:
         if t != "not" or not (nxt in _EXCLUDED_START or is_int(nxt)):
             continue
         end = i + 1
-        while (
-            end < len(toks)
-            and not (toks[end] in ("one", "box") and end > i + 1)
-            and not (is_int(toks[end]))
+        while end < len(toks) and not (
+            (toks[end] in ("one", "box") and end > i + 1) or is_int(toks[end])
         ):
             end += 1
         end = min(end + 1, len(toks))

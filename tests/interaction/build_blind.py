@@ -25,6 +25,7 @@ from collections import Counter
 from pathlib import Path
 from typing import Any
 
+from interaction.types import TARGETED_INTENTS, Intent
 from sim.generator import generate_scene
 
 OUT = Path(__file__).resolve().parents[2] / "interaction" / "data" / "grounding_blind.jsonl"
@@ -41,20 +42,8 @@ CATEGORIES = (
     "intent",
     "robustness",
 )
-INTENTS = (
-    "extract",
-    "clear",
-    "stabilise",
-    "stop",
-    "resume",
-    "cancel",
-    "status",
-    "yes",
-    "no",
-    "help",
-    "unknown",
-)
-BOX_INTENTS = ("extract", "stabilise")
+INTENTS = frozenset(i.value for i in Intent)
+BOX_INTENTS = frozenset(i.value for i in TARGETED_INTENTS)
 
 # ---------------------------------------------------------------------------
 # Scenes.  Geometry (x extent, z extent, centre, front y, size, volume, colour,

@@ -16,6 +16,7 @@ import math
 from pathlib import Path
 from typing import Any
 
+from interaction.types import TARGETED_INTENTS, Intent
 from sim.generator import generate_scene
 
 Box = dict[str, Any]
@@ -436,20 +437,8 @@ assert nearest("E", p) == 5 and nearest_aabb("E", p) == 5
 add("extract", "E", "grab that one", "extract", 5, point=p)  # deictic with point at 5
 
 # --- validate and write ----------------------------------------------------------
-BOX_INTENTS = {"extract", "stabilise"}
-INTENTS = {
-    "extract",
-    "clear",
-    "stabilise",
-    "stop",
-    "resume",
-    "cancel",
-    "status",
-    "yes",
-    "no",
-    "help",
-    "unknown",
-}
+BOX_INTENTS = frozenset(i.value for i in TARGETED_INTENTS)
+INTENTS = frozenset(i.value for i in Intent)
 for c in CASES:
     e = c["expect"]
     assert e["intent"] in INTENTS, c

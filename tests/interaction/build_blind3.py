@@ -20,6 +20,7 @@ from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 from typing import Any
 
+from interaction.types import TARGETED_INTENTS, Intent
 from sim.generator import generate_scene
 from sim.scene import Box, Scene
 
@@ -42,18 +43,8 @@ CATEGORIES = {
     "followup",
     "robustness",
 }
-BOX_INTENTS = {"extract", "stabilise"}
-ALL_INTENTS = BOX_INTENTS | {
-    "clear",
-    "stop",
-    "resume",
-    "cancel",
-    "status",
-    "yes",
-    "no",
-    "help",
-    "unknown",
-}
+BOX_INTENTS = frozenset(i.value for i in TARGETED_INTENTS)
+ALL_INTENTS = frozenset(i.value for i in Intent)
 
 # --- scenes -------------------------------------------------------------------
 

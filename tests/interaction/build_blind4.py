@@ -17,6 +17,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from interaction.types import TARGETED_INTENTS
 from sim.generator import generate_scene
 
 Box = dict[str, Any]  # one box of a scene dict
@@ -443,7 +444,7 @@ box("robustness", "H", "the  YeLLow   one", 4)
 other("intent", "H", "thanks, you're doing great", "unknown", why="remark")
 
 # ---------------- write -----------------
-BOX_INTENTS = ("extract", "stabilise")
+BOX_INTENTS = frozenset(i.value for i in TARGETED_INTENTS)
 seen: set[tuple[str, str]] = set()
 with open(OUT, "w") as f:
     for c in CASES:

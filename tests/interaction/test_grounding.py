@@ -306,7 +306,7 @@ def test_right_answers_which_one_as_a_side() -> None:
     assert ground(SCENE_A, "right").intent is Intent.YES
 
 
-def test_typo_correction_is_unchanged_by_the_index() -> None:
+def test_typo_correction_examples_through_the_index() -> None:
     from interaction.language import correct
 
     assert [correct(w) for w in ("teh", "bxo", "gren", "smal", "yelow", "numbr", "tkae")] == [
