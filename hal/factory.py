@@ -182,7 +182,9 @@ def _construct(
     kind: str, cls: type[Any], cfg: Any, runtime: Any, built: Mapping[str, Device]
 ) -> Device:
     if kind == "suction" and runtime is not None:
-        dev: Device = cls(cfg, runtime, built["arm"])
-        return dev
-    dev = cls(cfg, runtime) if runtime is not None else cls(cfg)
+        dev = cls(cfg, runtime, built["arm"])
+    else:
+        dev = cls(cfg, runtime) if runtime is not None else cls(cfg)
+    if not isinstance(dev, Device):
+        raise ConfigError(f"the {kind} backend {cls.__name__} does not build a hal Device")
     return dev

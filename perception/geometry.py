@@ -51,7 +51,7 @@ def shelf_points(frame: Frame) -> FloatArray:
     y = (v - k.cy) / k.fy * z
     T = np.asarray(frame.T_shelf_cam, dtype=np.float64)
     R, t = T[:3, :3], T[:3, 3]
-    pts = np.stack([x, y, z], axis=-1) @ R.T + t
+    pts: FloatArray = np.stack([x, y, z], axis=-1) @ R.T + t
     return pts
 
 

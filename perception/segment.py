@@ -247,9 +247,10 @@ class GeometricSegmenter:
                 inside &= ~((z > b - 0.022) & (z < b + 0.004))
         edge = self._edges(frame, y, valid)
         core = inside & ~edge
-        n, labels, stats, _ = cv2.connectedComponentsWithStats(
+        n, labels_cv, stats, _ = cv2.connectedComponentsWithStats(
             core.astype(np.uint8), connectivity=4
         )
+        labels = np.asarray(labels_cv, dtype=np.int32)
         keep = np.zeros(n, dtype=bool)
         keep[1:] = stats[1:, cv2.CC_STAT_AREA] >= c.min_area_px
         labels = np.where(keep[labels], labels, 0)

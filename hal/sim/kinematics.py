@@ -219,12 +219,10 @@ def _rotvec(R: Vec) -> Vec:
         return np.zeros(3)
     if math.pi - angle < 1e-6:
         w, V = np.linalg.eigh((R + R.T) / 2)
-        axis = V[:, int(np.argmax(w))]
+        axis: Vec = V[:, int(np.argmax(w))]
         return axis * angle
-    axis = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / (
-        2 * math.sin(angle)
-    )
-    return axis * angle
+    skew: Vec = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
+    return skew * (angle / (2 * math.sin(angle)))
 
 
 def quat_to_matrix(q: tuple[float, float, float, float]) -> Vec:

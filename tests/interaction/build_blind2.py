@@ -54,7 +54,8 @@ SCENES = {k: generate_scene(s, n).to_dict() for k, (s, n) in SPECS.items()}
 
 
 def box(sc: str, i: int) -> Box:
-    return next(b for b in SCENES[sc]["boxes"] if b["id"] == i)
+    boxes: list[Box] = SCENES[sc]["boxes"]
+    return next(b for b in boxes if b["id"] == i)
 
 
 def ids(sc: str, **kw: Any) -> list[int]:

@@ -43,7 +43,8 @@ for k, (seed, n) in SPECS.items():
 
 
 def B(s: str, i: int) -> Box:
-    return next(b for b in SC[s]["boxes"] if b["id"] == i)
+    boxes: list[Box] = SC[s]["boxes"]
+    return next(b for b in boxes if b["id"] == i)
 
 
 def ids(s: str) -> set[int]:
