@@ -66,11 +66,11 @@ def test_a_changed_range_in_pyproject_asks_for_make_lock(tmp_path: Path) -> None
 
 def test_a_new_dependency_without_a_relock_is_reported(tmp_path: Path) -> None:
     pyproject = tmp_path / "pyproject.toml"
-    text = PYPROJECT.read_text().replace('"numpy>=1.26",', '"numpy>=1.26",\n    "rich>=13",')
+    text = PYPROJECT.read_text().replace('"numpy>=1.26",', '"numpy>=1.26",\n    "pyfiglet>=1",')
     pyproject.write_text(text)
     r = run_check("--pyproject", pyproject)
     assert r.returncode == 1
-    assert "asks for rich>=13 but requirements.lock has no rich" in r.stderr
+    assert "asks for pyfiglet>=1 but requirements.lock has no pyfiglet" in r.stderr
 
 
 def test_a_package_installed_in_another_version_than_locked_is_reported(
