@@ -14,7 +14,7 @@ from bt.cell import Cell
 KEYS: dict[str, Any] = {
     "request": None,  # the person's request (text) not yet grounded
     "goal": None,  # bt.mission.Goal: what was asked, grounded
-    "scene": None,  # the newest perceived sim.scene.Scene
+    "scene": None,  # the newest perceived core.scene.Scene
     "scene_fresh": False,  # True until a plan has used that scene
     "point": None,  # the pointed point (shelf frame, m) of the newest frame, or None
     "plan": None,  # plan.tasks.ExecPlan being executed

@@ -16,9 +16,9 @@ from typing import Any
 
 from bt.commands import LoggedArm
 from bt.services import CameraStream, Hazards, MotionMonitor, Outbox, Workers
+from core.frames import Frame
 from hal.errors import ConfigError
 from hal.factory import Rig
-from hal.types import Frame
 from interaction.dialogue import Dialogue
 from perception.perceive import Perceiver, PerceptionConfig
 from plan.pipeline import PlanConfig

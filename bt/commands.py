@@ -10,10 +10,11 @@ from __future__ import annotations
 from typing import Any
 
 from bt.services import Outbox
+from core.frames import Pose
 from hal.clock import Clock
 from hal.interfaces import Arm
 from hal.lifecycle import State
-from hal.types import ArmState, Pose
+from hal.types import ArmState
 
 
 class LoggedArm(Arm):

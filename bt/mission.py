@@ -16,14 +16,14 @@ from py_trees.common import Status
 from bt.base import CellBehaviour
 from bt.cell import Cell
 from bt.services import FrameTicket, Job, MotionMonitor, WatchRegions
-from hal.types import Frame
+from core.frames import Frame
+from core.scene import Box, Scene
 from interaction.parser import parse
 from interaction.types import Intent
 from perception.perceive import Perceiver, Perception
 from perception.pointing import PointingResult
 from plan.graph import PlanError
 from plan.tasks import ExecPlan, PlanRequest, make_plan
-from sim.scene import Box, Scene
 from sim.twin import UnstableSceneError
 from skills import BoxTarget, retreat_home_skill, stow_skill
 from skills import Status as SkillStatus

@@ -16,7 +16,8 @@ import py_trees
 
 from bt.cell import Cell
 from bt.runner import TickInfo
-from hal.types import Frame, OperatorState
+from core.frames import Frame
+from hal.types import OperatorState
 from logbook import topics
 from logbook.live import LiveView
 from logbook.recorder import Recorder
@@ -58,14 +59,7 @@ def camera_info_payload(frame: Frame) -> dict[str, Any]:
     return {
         "t_s": frame.t_s,
         "seq": frame.seq,
-        "intrinsics": {
-            "width": k.width,
-            "height": k.height,
-            "fx": k.fx,
-            "fy": k.fy,
-            "cx": k.cx,
-            "cy": k.cy,
-        },
+        "intrinsics": k.to_dict(),
         "T_shelf_cam": [[float(v) for v in row] for row in frame.T_shelf_cam],
     }
 

@@ -29,12 +29,12 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
+from core.frames import Frame
+from core.scene import Scene
 from hal.clock import Clock
 from hal.errors import CameraError, HalError
 from hal.interfaces import RGBDCamera
-from hal.types import Frame
 from perception.geometry import project
-from sim.scene import Scene
 
 
 class Job:

@@ -20,10 +20,10 @@ from py_trees.common import Status
 from bt.base import CellBehaviour
 from bt.cell import Cell
 from bt.mission import PerceptionRun, face_of, publish_perception
+from core.scene import Scene
 from hal.errors import HalError
 from plan.schedule import side_by_side
 from plan.tasks import ExecPlan, Step
-from sim.scene import Scene
 from skills import BoxTarget, extract_skill, stabilise_skill
 from skills import Status as SkillStatus
 from skills.base import Skill

@@ -17,12 +17,12 @@ from dataclasses import dataclass, field
 from types import TracebackType
 from typing import Any, TypeVar
 
+from core.scene import Scene
 from hal.clock import Clock, SimClock
 from hal.config import from_mapping
 from hal.errors import BackendUnavailable, ConfigError, UnknownBackendError
 from hal.interfaces import Arm, Operator, RGBDCamera, Suction
 from hal.lifecycle import Device
-from sim.scene import Scene
 from sim.world import PhysicsConfig
 
 #: device kind -> backend name -> (class path, config class path)

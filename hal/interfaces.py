@@ -11,8 +11,9 @@ from __future__ import annotations
 
 import abc
 
+from core.frames import Frame, Pose
 from hal.lifecycle import Device
-from hal.types import ArmState, Frame, OperatorState, Pose, SuctionState, Utterance
+from hal.types import ArmState, OperatorState, SuctionState, Utterance
 
 
 class FaultLatch:

@@ -12,11 +12,11 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
+from core.scene import Scene
 from interaction import spatial
 from interaction.parser import NOT_A_REQUEST_REASONS, Parsed, RefExpr, parse
 from interaction.resolver import Point, Resolution, resolve
 from interaction.types import TARGETED_INTENTS, Grounding, Intent
-from sim.scene import Scene
 
 if TYPE_CHECKING:
     from interaction.llm import LlmParser
@@ -264,7 +264,7 @@ def _warm_up() -> None:
     The first grounding otherwise pays for compiling regular expressions and filling
     the normaliser's caches (measured: 7.8-13 ms for the first case instead of < 1 ms).
     """
-    from sim.scene import Box
+    from core.scene import Box
 
     scene = Scene(
         boxes=(

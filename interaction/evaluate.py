@@ -18,10 +18,10 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from core.scene import Scene, SceneError
 from interaction.dialogue import Dialogue
 from interaction.resolver import Point
 from interaction.types import Intent
-from sim.scene import Scene, SceneError
 
 CASE_FILES = {
     "cases": "grounding_cases.jsonl",
@@ -225,8 +225,8 @@ def _matches(got: dict[str, Any], clarify: bool, exp: dict[str, Any]) -> bool:
 
 def speech_phrases(box_ids: list[int]) -> list[str]:
     """The round-trip set: every fixed command and box phrases of the spoken grammar."""
+    from core.scene import COLORS
     from interaction.speech.stt import FIXED_COMMANDS, ORDINAL_WORDS, number_word
-    from sim.scene import COLORS
 
     phrases = list(FIXED_COMMANDS)
     for i in box_ids:
@@ -337,10 +337,10 @@ def _junk_rejected(stt: Any, tts: Any, workdir: Path) -> dict[str, bool]:
     """Silence, noise, hum, long speech, out-of-vocabulary speech: never a motion intent."""
     import numpy as np
 
+    from core.scene import Box, Scene
     from interaction.dialogue import ground
     from interaction.speech.audio import read_wav, write_wav
     from interaction.types import MOTION_INTENTS
-    from sim.scene import Box, Scene
 
     rng = np.random.default_rng(0)
     rate = 16000

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from core.scene import Scene
 from interaction import spatial
 from interaction.errors import (
     BackendMissing,
@@ -39,7 +40,6 @@ from interaction.errors import (
     ModelMissing,
 )
 from interaction.types import TARGETED_INTENTS, Grounding, Intent
-from sim.scene import Scene
 
 _FEW_SHOT = (
     ("grab box 2", '{"intent": "extract", "target": 2}'),

@@ -12,9 +12,9 @@ import re
 from dataclasses import dataclass, field, replace
 from typing import Literal
 
+from core.scene import COLORS
 from interaction.language import OTHER_COLOURS, Normalised, is_int, normalise, verb_of_gerund
 from interaction.types import Intent, StatusTopic
-from sim.scene import COLORS
 
 Size = Literal["small", "medium", "large"]
 Horizontal = Literal["left", "right", "center"]

@@ -13,9 +13,9 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+from core.scene import Box, Scene
 from interaction import spatial
 from interaction.parser import Ordinal, RefExpr, Relation
-from sim.scene import Box, Scene
 
 Point = tuple[float, float, float]
 #: A pointed point farther than this from every candidate's surface points at none.

@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 
-from sim.scene import Box, Scene
+from core.scene import Box, Scene
 
 COLUMN_OVERLAP_M = 0.02
 LEVEL_TOL_M = 0.03

@@ -13,10 +13,10 @@ import json
 from collections.abc import Mapping
 from typing import Any
 
-from hal.types import Frame
+from core.frames import Frame
+from core.scene import Scene
 from logbook import topics, wellknown
 from logbook.errors import LogbookConfigError
-from sim.scene import Scene
 
 
 class LiveView:

@@ -54,7 +54,8 @@ import numpy as np
 import numpy.typing as npt
 from mcap.writer import CompressionType, Writer
 
-from hal.types import Frame
+from core.frames import Frame
+from core.scene import Scene
 from logbook import files, topics, wellknown
 from logbook.errors import (
     LogbookConfigError,
@@ -65,7 +66,6 @@ from logbook.errors import (
 )
 from logbook.jsonsafe import dumps
 from logbook.repair import RepairResult, repair_in_place
-from sim.scene import Scene
 
 LIBRARY = "shelfmate-logbook"
 COMPRESSIONS = ("none", "zstd", "lz4")
@@ -406,7 +406,7 @@ class Recorder:
         """Record a scene as ``foxglove.SceneUpdate`` of cubes (built on the writer thread)."""
         self._check_open()
         if not isinstance(scene, Scene):
-            raise PayloadError(f"{topic}: expected a sim.scene.Scene, got {type(scene).__name__}")
+            raise PayloadError(f"{topic}: expected a core.scene.Scene, got {type(scene).__name__}")
         log_ns = _log_ns(t_s, topic)
         self._queue.put(_Item(_SCENE, topic, log_ns, time.time_ns(), scene, frame_id=frame_id))
 

@@ -30,14 +30,15 @@ from typing import Any
 
 import numpy as np
 
+from core.camera import Intrinsics
+from core.frames import Frame
 from hal.clock import Clock
 from hal.errors import NoFrameError, StaleFrameError, VacuumLost
 from hal.interfaces import FaultLatch, Operator, RGBDCamera, Suction
-from hal.types import Frame, OperatorState, OperatorTask, SuctionState, Utterance
+from hal.types import OperatorState, OperatorTask, SuctionState, Utterance
 from logbook.errors import LogbookError
 from logbook.reader import LogReader
 from logbook.wellknown import decode_image
-from sim.camera import Intrinsics
 
 #: Topics whose messages are the tree's decisions.
 DECISION_TOPICS = ("/task", "/plan/brg", "/dialogue", "/work", "/faults")
@@ -145,6 +146,9 @@ def load_recording(path: str | Path) -> Recording:
                     fy=i["fy"],
                     cx=i["cx"],
                     cy=i["cy"],
+                    # logs before distortion was recorded: a pinhole
+                    model=i.get("model", "none"),
+                    coeffs=tuple(i.get("coeffs", (0.0,) * 5)),
                 ),
                 T_shelf_cam=np.asarray(p["T_shelf_cam"], dtype=np.float64),
                 t_s=float(p["t_s"]),

@@ -121,7 +121,7 @@ class SuctionPayload(TypedDict):
 class SceneJsonPayload(TypedDict):
     t_s: float
     seq: int  # the camera frame's sequence number
-    scene: dict[str, Any]  # sim.scene.Scene.to_dict()
+    scene: dict[str, Any]  # core.scene.Scene.to_dict()
     corrections: list[str]
     latency_ms: float
 

@@ -2,7 +2,7 @@
 
 - camera images -> ``foxglove.CompressedImage``: colour as JPEG, depth as a 16-bit PNG
   of millimetres (0 = no depth);
-- a :class:`sim.scene.Scene` -> ``foxglove.SceneUpdate``: one entity per box (a cube
+- a :class:`core.scene.Scene` -> ``foxglove.SceneUpdate``: one entity per box (a cube
   with the box's size, pose and palette colour, and its id as a text label) and one for
   the shelf's boards, in frame ``shelf``; every update first deletes all entities, so
   boxes that left the shelf disappear;
@@ -21,7 +21,7 @@ import numpy as np
 import numpy.typing as npt
 from foxglove import messages as fm
 
-from sim.scene import PALETTE_RGB, Scene
+from core.scene import PALETTE_RGB, Scene
 
 SHELF_RGBA = (0.30, 0.33, 0.38, 0.6)
 BOARD_THICKNESS_M = 0.02

@@ -27,13 +27,14 @@ import numpy as np
 import numpy.typing as npt
 import pybullet
 
+from core.camera import CameraPose, Intrinsics
+from core.scene import PALETTE_RGB, Scene
 from hal.clock import SimClock
 from hal.sim.camera import ARM_SEGMENT
 from hal.sim.operator import SimOperator, SimOperatorConfig
 from hal.sim.runtime import SimRuntime
-from sim.camera import CameraPose, Intrinsics, render
+from sim.camera import render
 from sim.generator import generate_scene
-from sim.scene import PALETTE_RGB, Scene
 from sim.world import ShelfWorld
 
 #: Seeds used for training data start here; evaluation uses seeds 0 .. N-1 below it.

@@ -7,7 +7,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
-from hal.types import Frame
+from core.frames import Frame
 from perception.geometry import project
 from perception.perceive import Perception
 from perception.pointing import PointingResult

@@ -21,13 +21,13 @@ import numpy as np
 import numpy.typing as npt
 from scipy.optimize import linear_sum_assignment
 
+from core.scene import Scene
 from hal.factory import DeviceSpec, RigConfig, create_rig
 from hal.sim.camera import ARM_SEGMENT, SimCamera
 from perception.dataset import TRAIN_FIRST_SEED
 from perception.perceive import Perceiver, PerceptionConfig
 from perception.segment import Detection
 from sim.generator import generate_scene
-from sim.scene import Scene
 
 MIN_GT_PX = 100
 MATCH_RADIUS_M = 0.15

@@ -21,15 +21,15 @@ import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
 
-from hal.types import Frame
+from core.catalogue import OTHER_SIZES, PAPER_SIZES
+from core.frames import Frame
+from core.scene import COLORS, Shelf
 from perception.errors import ConfigError
 from perception.geometry import FloatArray, mask_bbox, pixel_rays
-from sim.generator import OTHER_SIZES, PAPER_SIZES
-from sim.scene import COLORS, Shelf
 
 #: Front-face colour of each palette colour as the simulated camera renders it
 #: (CIE Lab, L 0-100), measured on rendered frames with the default light
-#: (docs/perception.md). The palette's RGB (sim.scene.PALETTE_RGB) is darker on camera.
+#: (docs/perception.md). The palette's RGB (core.scene.PALETTE_RGB) is darker on camera.
 PALETTE_LAB: dict[str, tuple[float, float, float]] = {
     "brown": (42.4, 10.0, 26.0),
     "white": (77.3, -1.0, 2.0),

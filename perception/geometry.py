@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from hal.types import Frame
+from core.frames import Frame
 from perception.errors import FrameError
 
 FloatArray = npt.NDArray[np.float64]
@@ -47,8 +47,8 @@ def shelf_points(frame: Frame) -> FloatArray:
     z = np.where(z > 0, z, np.nan)
     u = np.arange(w, dtype=np.float64)[None, :]
     v = np.arange(h, dtype=np.float64)[:, None]
-    x = (u - k.cx) / k.fx * z
-    y = (v - k.cy) / k.fy * z
+    xn, yn = k.normalised(np.broadcast_to(u, (h, w)), np.broadcast_to(v, (h, w)))
+    x, y = xn * z, yn * z
     T = np.asarray(frame.T_shelf_cam, dtype=np.float64)
     R, t = T[:3, :3], T[:3, 3]
     pts: FloatArray = np.stack([x, y, z], axis=-1) @ R.T + t
@@ -57,8 +57,8 @@ def shelf_points(frame: Frame) -> FloatArray:
 
 def pixel_rays(frame: Frame, us: FloatArray, vs: FloatArray) -> tuple[FloatArray, FloatArray]:
     """Camera centre (3,) and unit ray directions (N, 3) in the shelf frame for pixels."""
-    k = frame.intrinsics
-    d = np.stack([(us - k.cx) / k.fx, (vs - k.cy) / k.fy, np.ones_like(us)], axis=-1)
+    xn, yn = frame.intrinsics.normalised(us, vs)
+    d = np.stack([xn, yn, np.ones_like(xn)], axis=-1)
     T = np.asarray(frame.T_shelf_cam, dtype=np.float64)
     d = d @ T[:3, :3].T
     d /= np.linalg.norm(d, axis=-1, keepdims=True)
@@ -67,10 +67,9 @@ def pixel_rays(frame: Frame, us: FloatArray, vs: FloatArray) -> tuple[FloatArray
 
 def project(frame: Frame, p_shelf: FloatArray) -> FloatArray:
     """Pixel coordinates (N, 2) of shelf-frame points (N, 3)."""
-    k = frame.intrinsics
     T = np.linalg.inv(np.asarray(frame.T_shelf_cam, dtype=np.float64))
     p = np.atleast_2d(p_shelf) @ T[:3, :3].T + T[:3, 3]
-    return np.stack([k.fx * p[:, 0] / p[:, 2] + k.cx, k.fy * p[:, 1] / p[:, 2] + k.cy], axis=-1)
+    return frame.intrinsics.project_points(p)
 
 
 def mask_bbox(mask: npt.NDArray[np.bool_]) -> tuple[int, int, int, int] | None:

@@ -5,7 +5,7 @@ Owns the pipeline: segment (YOLO or geometric), measure each box mask
 (inside the shelf, a hidden top face not trusted when a box stands on it), number
 them left to right, bottom to top (rows by bottom height, then x), keep the ids of
 a previous scene of the same shelf (Hungarian matching on centre distance), and
-repair small inconsistencies with :func:`sim.repair.repair_scene`, reporting every
+repair small inconsistencies with :func:`core.repair.repair_scene`, reporting every
 correction and what :func:`sim.check.check_settled` still finds.
 """
 
@@ -21,7 +21,10 @@ import cv2
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-from hal.types import Frame
+from core.contacts import Issue, check_settled
+from core.frames import Frame
+from core.repair import Repair, infer_hidden_supports, repair_scene
+from core.scene import BOUNDS_TOL_M, Box, Scene, Shelf
 from perception.errors import ConfigError
 from perception.features import FaceMeasurement, FeatureConfig, _depth, lab_image, measure_box
 from perception.geometry import FloatArray, check_frame, mask_bbox, project, shelf_points
@@ -33,9 +36,6 @@ from perception.segment import (
     SegmenterConfig,
     make_segmenter,
 )
-from sim.check import Issue, check_settled
-from sim.repair import Repair, infer_hidden_supports, repair_scene
-from sim.scene import BOUNDS_TOL_M, Box, Scene, Shelf
 
 ROW_TOL_M = 0.03
 MIN_BOX_SIDE_M = 0.04

@@ -31,9 +31,9 @@ import numpy.typing as npt
 from scipy.optimize import least_squares
 from sklearn.cluster import DBSCAN
 
+from core.scene import Box, Scene
 from perception.errors import ConfigError
 from perception.geometry import FloatArray
-from sim.scene import Box, Scene
 
 PointingMethod = Literal["fingertip", "ray"]
 

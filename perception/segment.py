@@ -27,10 +27,10 @@ import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
 
-from hal.types import Frame
+from core.frames import Frame
+from core.scene import Shelf
 from perception.errors import ConfigError, WeightsCorruptError, WeightsMissingError
 from perception.geometry import check_frame, shelf_points
-from sim.scene import Shelf
 
 #: The committed weights (see docs/models.md).
 DEFAULT_WEIGHTS = Path(__file__).parent / "weights" / "yolo11n_seg_shelf.pt"

@@ -24,7 +24,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 
 import networkx as nx
 
-from sim.scene import Scene
+from core.scene import Scene
 
 SortKey = Callable[[int], tuple[float, ...]]
 

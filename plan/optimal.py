@@ -33,6 +33,7 @@ import networkx as nx
 import numpy as np
 import numpy.typing as npt
 
+from core.scene import Scene
 from plan.schedule import (
     AGENTS,
     Schedule,
@@ -43,7 +44,6 @@ from plan.schedule import (
     schedule_fixed,
     side_by_side,
 )
-from sim.scene import Scene
 
 
 @dataclass(frozen=True)

@@ -12,6 +12,7 @@ from typing import Any
 
 import networkx as nx
 
+from core.scene import Scene
 from plan.graph import (
     CycleError,
     break_knock_on_cycles,
@@ -33,7 +34,6 @@ from plan.schedule import (
 )
 from plan.timing import TimingConfig, robot_times
 from sim.brg import BrgConfig, BrgResult, compute_brg
-from sim.scene import Scene
 from sim.twin import Twin
 
 

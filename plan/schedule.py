@@ -37,7 +37,7 @@ from dataclasses import dataclass
 import networkx as nx
 import numpy as np
 
-from sim.scene import Box, Scene
+from core.scene import Box, Scene
 
 AGENTS = ("robot", "human")
 

@@ -18,11 +18,11 @@ from typing import Any
 
 import networkx as nx
 
+from core.scene import Scene
 from plan.graph import CycleError, PlanError, removal_set, safe_sequence, top_first
 from plan.pipeline import Brg, PlanConfig, measure, plan_clearing
 from plan.schedule import Schedule, ScheduleError, side_by_side
 from plan.timing import robot_times
-from sim.scene import Scene
 from sim.twin import Twin
 
 KINDS = ("extract", "clear", "assist")

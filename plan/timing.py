@@ -18,9 +18,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from core.scene import Box, Scene
 from hal.sim.arm import SimArmConfig
 from hal.sim.kinematics import TOOL_INTO_SHELF, ArmModel, Vec, linear_move_path, quat_to_matrix
-from sim.scene import Box, Scene
 
 APPROACH_M = 0.10
 GUARD_M = 0.03

@@ -28,8 +28,8 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from core.scene import Scene
 from sim.forked import fork_map
-from sim.scene import Scene
 from sim.twin import Outcome, Twin, TwinConfig
 
 MODES = ("naive", "fast", "extract", "robust")

@@ -12,61 +12,15 @@ The default image is 480 x 640 (portrait): a D455 mounted on its side. At
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 import pybullet
 
+from core.camera import CameraPose, Intrinsics
 from sim.world import ShelfWorld
-
-
-@dataclass(frozen=True, kw_only=True)
-class Intrinsics:
-    """Pinhole intrinsics in pixels (image x right, y down)."""
-
-    width: int = 480
-    height: int = 640
-    fx: float = 390.0
-    fy: float = 390.0
-    cx: float = 240.0
-    cy: float = 320.0
-
-    def __post_init__(self) -> None:
-        if self.width < 1 or self.height < 1:
-            raise ValueError(
-                f"Intrinsics width/height must be >= 1, got {self.width}x{self.height}"
-            )
-        if not (self.fx > 0 and self.fy > 0):
-            raise ValueError("Intrinsics.fx and fy must be > 0")
-
-    def project(self, p_cam: npt.ArrayLike) -> tuple[float, float]:
-        """Pixel (u, v) of a point in the camera's optical frame (x right, y down, z forward)."""
-        x, y, z = np.asarray(p_cam, dtype=float)
-        return (self.fx * x / z + self.cx, self.fy * y / z + self.cy)
-
-
-@dataclass(frozen=True, kw_only=True)
-class CameraPose:
-    """Where the camera is (shelf frame, metres) and where it looks."""
-
-    eye_m: tuple[float, float, float] = (0.5, -1.04, 0.8)
-    target_m: tuple[float, float, float] = (0.5, 0.0, 0.8)
-    up: tuple[float, float, float] = (0.0, 0.0, 1.0)
-
-    def T_shelf_cam(self) -> npt.NDArray[np.float64]:
-        """4x4 pose of the optical frame (x right, y down, z forward) in the shelf frame."""
-        eye, target, up = (np.asarray(v, dtype=float) for v in (self.eye_m, self.target_m, self.up))
-        z = target - eye
-        z /= np.linalg.norm(z)
-        x = np.cross(z, up)
-        if np.linalg.norm(x) < 1e-9:
-            raise ValueError("CameraPose.up is parallel to the viewing direction")
-        x /= np.linalg.norm(x)
-        y = np.cross(z, x)
-        T = np.eye(4)
-        T[:3, 0], T[:3, 1], T[:3, 2], T[:3, 3] = x, y, z, eye
-        return T
 
 
 @dataclass(frozen=True)
@@ -115,7 +69,22 @@ def render(
     light_direction: tuple[float, float, float] = (0.4, -1.0, 1.2),
     shadow: bool = True,
 ) -> Render:
-    """Render colour, depth (metres, z-depth) and segmentation with TinyRenderer."""
+    """Render colour, depth (metres, z-depth) and segmentation with TinyRenderer.
+
+    TinyRenderer draws a pinhole image; a lens with distortion (``k.model``) is drawn
+    by rendering the pinhole image and resampling it where the lens maps each pixel.
+    """
+    if k.distorted:
+        pinhole = render(
+            world,
+            replace(k, model="none", coeffs=(0.0, 0.0, 0.0, 0.0, 0.0)),
+            pose,
+            near_m=near_m,
+            far_m=far_m,
+            light_direction=light_direction,
+            shadow=shadow,
+        )
+        return _distort(pinhole, k)
     view = world.client.computeViewMatrix(pose.eye_m, pose.target_m, pose.up)
     proj = projection_matrix(k, near_m, far_m)
     with world.lock:
@@ -134,6 +103,22 @@ def render(
     depth[z >= 1.0] = np.nan  # nothing within range: no depth, as a real sensor
     segm = np.asarray(seg, dtype=np.int32).reshape(k.height, k.width)
     return Render(rgb=np.ascontiguousarray(rgba_a[:, :, :3]), depth_m=depth, segmentation=segm)
+
+
+def _distort(pinhole: Render, k: Intrinsics) -> Render:
+    """The images a distorting lens records, resampled from the pinhole ones."""
+    u, v = np.meshgrid(np.arange(k.width, dtype=np.float64), np.arange(k.height, dtype=np.float64))
+    xn, yn = k.normalised(u, v)
+    map_u = (k.fx * xn + k.cx).astype(np.float32)
+    map_v = (k.fy * yn + k.cy).astype(np.float32)
+    rgb = cv2.remap(pinhole.rgb, map_u, map_v, cv2.INTER_LINEAR, borderValue=(0, 0, 0))
+    depth = cv2.remap(pinhole.depth_m, map_u, map_v, cv2.INTER_NEAREST, borderValue=float("nan"))
+    seg = cv2.remap(pinhole.segmentation, map_u, map_v, cv2.INTER_NEAREST, borderValue=-1)
+    return Render(
+        rgb=np.ascontiguousarray(rgb, dtype=np.uint8),
+        depth_m=np.asarray(depth, dtype=np.float32),
+        segmentation=np.asarray(seg, dtype=np.int32),
+    )
 
 
 def horizontal_fov_deg(k: Intrinsics) -> float:

@@ -1,145 +1,17 @@
-"""Physical consistency of a scene: nothing floats, nothing interpenetrates, nothing falls.
+"""Physical consistency of a scene in PyBullet: nothing falls by itself.
 
-:func:`check_settled` is geometric (any scene, no physics): every box rests on a
-board or on the top of a box below it, and no two boxes overlap by more than a
-tolerance. :func:`check_stable` builds the scene in PyBullet and reports boxes
-that move by themselves.
+:func:`check_stable` builds the scene and reports boxes that move on their own; the
+geometric checks (nothing floats, nothing interpenetrates) are in
+:mod:`core.contacts`.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
-from sim.scene import Box, Scene
+from core.contacts import Issue
+from core.scene import Scene
 from sim.world import PhysicsConfig, ShelfWorld
-
-Polygon = list[tuple[float, float]]
-
-#: Default geometric tolerance: physics leaves sub-millimetre residue at contacts.
-CONTACT_TOL_M = 0.002
-MIN_CONTACT_AREA_M2 = 1e-4
-
-
-@dataclass(frozen=True)
-class Issue:
-    """One physical inconsistency. ``kind`` is floating, interpenetration or unstable."""
-
-    kind: str
-    box_ids: tuple[int, ...]
-    detail: str
-
-    def __str__(self) -> str:
-        return f"{self.kind} ({', '.join(f'box {i}' for i in self.box_ids)}): {self.detail}"
-
-
-def _clip(subject: Polygon, clip: Polygon) -> Polygon:
-    """Sutherland-Hodgman: ``subject`` clipped by the convex, counter-clockwise ``clip``."""
-    out = subject
-    for i in range(len(clip)):
-        a, b = clip[i], clip[(i + 1) % len(clip)]
-        if not out:
-            break
-
-        def inside(
-            p: tuple[float, float], a: tuple[float, float] = a, b: tuple[float, float] = b
-        ) -> bool:
-            return (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]) >= 0
-
-        def cross(
-            p: tuple[float, float],
-            q: tuple[float, float],
-            a: tuple[float, float] = a,
-            b: tuple[float, float] = b,
-        ) -> tuple[float, float]:
-            dx1, dy1 = q[0] - p[0], q[1] - p[1]
-            dx2, dy2 = b[0] - a[0], b[1] - a[1]
-            den = dx1 * dy2 - dy1 * dx2
-            t = ((a[0] - p[0]) * dy2 - (a[1] - p[1]) * dx2) / den
-            return (p[0] + t * dx1, p[1] + t * dy1)
-
-        src, out = out, []
-        for j in range(len(src)):
-            p, q = src[j], src[(j + 1) % len(src)]
-            if inside(q):
-                if not inside(p):
-                    out.append(cross(p, q))
-                out.append(q)
-            elif inside(p):
-                out.append(cross(p, q))
-    return out
-
-
-def polygon_area(poly: Polygon) -> float:
-    return 0.5 * abs(
-        sum(
-            poly[i][0] * poly[(i + 1) % len(poly)][1] - poly[(i + 1) % len(poly)][0] * poly[i][1]
-            for i in range(len(poly))
-        )
-    )
-
-
-def footprint_overlap_m2(a: Box, b: Box) -> float:
-    """Area of the intersection of two boxes' x-y footprints."""
-    poly = _clip(a.footprint_xy(), b.footprint_xy())
-    return polygon_area(poly) if len(poly) >= 3 else 0.0
-
-
-def penetration_depth_m(a: Box, b: Box) -> float:
-    """Smallest translation that separates two yawed boxes when they overlap.
-
-    Separating-axis test over z and the four footprint edge normals. When the boxes
-    are apart the result is <= 0 but not how far apart they are: the test stops at
-    the first axis that separates them (most pairs of a shelf are on other levels, and
-    this runs for every pair at every perception).
-    """
-    depth = min(a.top_z, b.top_z) - max(a.bottom_z, b.bottom_z)
-    if depth <= 0:
-        return depth
-    pa, pb = a.footprint_xy(), b.footprint_xy()
-    for poly in (pa, pb):
-        for i in range(2):
-            ex, ey = poly[i + 1][0] - poly[i][0], poly[i + 1][1] - poly[i][1]
-            n = math.hypot(ex, ey)
-            ax, ay = -ey / n, ex / n
-            proj_a = [p[0] * ax + p[1] * ay for p in pa]
-            proj_b = [p[0] * ax + p[1] * ay for p in pb]
-            depth = min(depth, min(max(proj_a), max(proj_b)) - max(min(proj_a), min(proj_b)))
-            if depth <= 0:
-                return depth
-    return depth
-
-
-def supports_of(box: Box, scene: Scene, tol_m: float = CONTACT_TOL_M) -> list[int]:
-    """Ids of boxes whose top touches this box's bottom over some area (0 = a board)."""
-    out = [0] if any(abs(box.bottom_z - z) <= tol_m for z in scene.shelf.boards) else []
-    for other in scene.boxes:
-        if other.id == box.id or abs(other.top_z - box.bottom_z) > tol_m:
-            continue
-        if footprint_overlap_m2(box, other) >= MIN_CONTACT_AREA_M2:
-            out.append(other.id)
-    return out
-
-
-def check_settled(scene: Scene, tol_m: float = CONTACT_TOL_M) -> list[Issue]:
-    """Geometric check: no floating boxes, no interpenetration beyond ``tol_m``."""
-    issues: list[Issue] = []
-    for box in scene.boxes:
-        if not supports_of(box, scene, tol_m):
-            issues.append(
-                Issue(
-                    "floating", (box.id,), f"its bottom at z={box.bottom_z:.4f} m rests on nothing"
-                )
-            )
-    boxes = scene.boxes
-    for i, a in enumerate(boxes):
-        for b in boxes[i + 1 :]:
-            d = penetration_depth_m(a, b)
-            if d > tol_m:
-                issues.append(
-                    Issue("interpenetration", (a.id, b.id), f"they overlap by {d * 1000:.1f} mm")
-                )
-    return issues
 
 
 def check_stable(

@@ -20,28 +20,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from sim.check import check_settled, check_stable
-from sim.scene import COLORS, Box, Scene, Shelf
+from core.catalogue import OTHER_SIZES, PAPER_SIZES
+from core.contacts import check_settled
+from core.scene import COLORS, Box, Scene, Shelf
+from sim.check import check_stable
 from sim.world import PhysicsConfig, ShelfWorld
 
 MAX_BOXES = 40
-#: The paper's three box sizes (x width, y depth, z height), metres.
-PAPER_SIZES: tuple[tuple[float, float, float], ...] = (
-    (0.23, 0.31, 0.25),
-    (0.20, 0.20, 0.20),
-    (0.50, 0.17, 0.17),
-)
-#: Other common parcel sizes; these get +-5 mm of jitter in width and depth.
-OTHER_SIZES: tuple[tuple[float, float, float], ...] = (
-    (0.30, 0.25, 0.20),
-    (0.25, 0.22, 0.15),
-    (0.15, 0.26, 0.15),
-    (0.35, 0.28, 0.22),
-    (0.18, 0.27, 0.12),
-    (0.40, 0.25, 0.14),
-    (0.16, 0.24, 0.16),
-    (0.13, 0.25, 0.11),
-)
 _COLOR_WEIGHTS = (0.45, 0.12, 0.09, 0.08, 0.08, 0.07, 0.05, 0.06)
 
 WALL_GAP_M = 0.008

@@ -1,7 +1,7 @@
 """The twin: a PyBullet world built from a scene (the robot's belief), settled and saved.
 
 The twin is built from what perception saw (or a scene file), never from the
-ground truth. Building it repairs small inconsistencies (:mod:`sim.repair`),
+ground truth. Building it repairs small inconsistencies (:mod:`core.repair`),
 settles it, and refuses scenes whose boxes fall by themselves. Its settled
 state is saved once, so each "what if" (remove a box, pull it out, hold a
 neighbour) starts from the same state and costs only the steps it needs.
@@ -22,8 +22,8 @@ from dataclasses import dataclass, field
 import numpy as np
 import pybullet
 
-from sim.repair import Repair, repair_scene
-from sim.scene import Scene, SceneError
+from core.repair import Repair, repair_scene
+from core.scene import Scene, SceneError
 from sim.world import PhysicsConfig, ShelfWorld
 
 #: A box has started to move once it is this far from its rest pose.

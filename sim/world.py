@@ -24,8 +24,8 @@ import numpy.typing as npt
 import pybullet
 from pybullet_utils.bullet_client import BulletClient
 
+from core.scene import PALETTE_RGB, Box, Scene, SceneError, Shelf
 from sim._quiet import quiet_c_output
-from sim.scene import PALETTE_RGB, Box, Scene, SceneError, Shelf
 
 BOARD_THICKNESS_M = 0.02
 PANEL_THICKNESS_M = 0.02

@@ -11,9 +11,9 @@ import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from core.scene import Box
 from hal.errors import ConfigError
 from hal.sim.arm import HOME_Q_DEG
-from sim.scene import Box
 from skills.base import Effectors, PhasedSkill
 from skills.phases import (
     ExpectHolding,

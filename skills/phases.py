@@ -11,8 +11,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from core.frames import Pose
 from hal.sim.kinematics import TOOL_INTO_SHELF
-from hal.types import Pose
 from skills.base import Effectors, Phase, Status
 
 Position = tuple[float, float, float]

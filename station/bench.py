@@ -9,12 +9,12 @@ from typing import Any
 
 from tqdm import tqdm
 
+from core.scene import Scene, SceneError
 from plan.graph import PlanError, clearing_order, top_first
 from plan.optimal import optimal_schedule
 from plan.pipeline import Clearing, PlanConfig, measure, plan_clearing
 from sim.brg import BrgConfig, compute_brg
 from sim.generator import generate_scene
-from sim.scene import Scene, SceneError
 from sim.twin import Twin
 
 COLLAPSE_SIZES = (5, 10, 15, 20, 25)

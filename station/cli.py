@@ -16,11 +16,11 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 import station.commands
+from core.scene import SceneError
 from hal.errors import HalError
 from interaction.errors import InteractionError
 from perception.errors import PerceptionError
 from plan.graph import PlanError
-from sim.scene import SceneError
 
 
 class UsageError(ValueError):

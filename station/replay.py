@@ -18,6 +18,7 @@ from bt.cell import Cell, CellConfig
 from bt.recording import ShiftLog
 from bt.runner import Runner
 from bt.tree import build_tree
+from core.scene import Scene
 from hal.clock import SimClock
 from hal.factory import Rig
 from hal.sim.arm import SimArm, SimArmConfig
@@ -31,7 +32,6 @@ from logbook.replay import (
     load_recording,
 )
 from perception.perceive import Perceiver
-from sim.scene import Scene
 
 Alter = Callable[[Recording], None]
 

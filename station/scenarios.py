@@ -22,6 +22,7 @@ from bt.cell import Cell, CellConfig
 from bt.recording import ShiftLog
 from bt.runner import Runner
 from bt.tree import build_tree
+from core.scene import Scene
 from hal.factory import DeviceSpec, RigConfig, create_rig
 from hal.sim.operator import PersonScript
 from logbook.live import LiveView
@@ -32,7 +33,6 @@ from plan.pipeline import PlanConfig, measure
 from plan.tasks import assist_support, hold_outcome
 from plan.timing import robot_times
 from sim.generator import generate_scene
-from sim.scene import Scene
 
 SCENARIOS = ("extract", "clear", "assist")
 #: A box still on the shelf this far (m) from where it started has collapsed.

@@ -6,9 +6,9 @@ from collections.abc import Iterator
 
 import pytest
 
+from core.scene import Box, Scene
 from hal.clock import SimClock
 from hal.sim.runtime import SimRuntime
-from sim.scene import Box, Scene
 
 
 def column_scene() -> Scene:

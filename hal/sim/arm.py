@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from core.frames import Pose
 from hal.errors import ConfigError, ProtectiveStop, UnreachableError
 from hal.faults import FaultConfig
 from hal.interfaces import Arm, FaultLatch
@@ -29,7 +30,7 @@ from hal.sim.kinematics import (
     quat_to_matrix,
 )
 from hal.sim.runtime import SimRuntime
-from hal.types import ArmState, Pose
+from hal.types import ArmState
 
 #: Home: folded in front of the shelf, tool pointing into it.
 HOME_Q_DEG = (90.0, -31.1, 174.9, 0.0, -143.8, 90.0)

@@ -15,12 +15,13 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from core.camera import CameraPose, Intrinsics
+from core.frames import Frame
 from hal.errors import ConfigError, FrameDropped, NoFrameError, StaleFrameError
 from hal.faults import FaultConfig
 from hal.interfaces import RGBDCamera
 from hal.sim.runtime import SimRuntime
-from hal.types import Frame
-from sim.camera import CameraPose, Intrinsics, render
+from sim.camera import render
 
 #: Segmentation value for pixels of the person's pointing arm.
 ARM_SEGMENT = -2

@@ -26,12 +26,12 @@ from dataclasses import dataclass, field
 import numpy as np
 import pybullet
 
+from core.contacts import supports_of
 from hal.errors import ConfigError, TaskRefused
 from hal.faults import FaultConfig
 from hal.interfaces import Operator
 from hal.sim.runtime import SimRuntime
 from hal.types import OperatorState, OperatorTask, Utterance
-from sim.check import supports_of
 
 SKIN_RGBA = (0.87, 0.67, 0.53, 1.0)
 SLEEVE_RGBA = (0.20, 0.35, 0.55, 1.0)

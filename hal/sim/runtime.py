@@ -14,8 +14,8 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
+from core.scene import Scene
 from hal.clock import Clock
-from sim.scene import Scene
 from sim.world import PhysicsConfig, ShelfWorld
 
 StepHook = Callable[[float], None]

@@ -19,6 +19,7 @@ from typing import Any, Literal, Protocol
 import numpy as np
 import numpy.typing as npt
 
+from core.scene import COLORS
 from interaction.errors import BackendMissing, InteractionConfigError, ModelMissing
 from interaction.speech.audio import (
     TARGET_RATE_HZ,
@@ -28,7 +29,6 @@ from interaction.speech.audio import (
     resample,
     speech_seconds,
 )
-from sim.scene import COLORS
 
 NUMBER_WORDS = [
     "zero",

@@ -94,8 +94,8 @@ def _llm(model: str | None) -> Any:
 
 
 def run_ground(args: argparse.Namespace) -> dict[str, Any]:
+    from core.scene import Scene
     from interaction.dialogue import ground
-    from sim.scene import Scene
 
     scene = Scene.load(args.scene)
     point = _parse_point(args.point)
@@ -127,9 +127,9 @@ def run_say(args: argparse.Namespace) -> dict[str, Any]:
 
 
 def run_listen(args: argparse.Namespace) -> dict[str, Any]:
+    from core.scene import Scene
     from interaction.parser import parse
     from interaction.speech.stt import SttConfig, create_stt, transcribe_file
-    from sim.scene import Scene
 
     scene = Scene.load(args.scene) if args.scene else None
     try:

@@ -48,8 +48,8 @@ def register(sub: SubParsers) -> None:
 def run_plan(args: argparse.Namespace) -> dict[str, Any]:
     from dataclasses import replace
 
+    from core.scene import Scene
     from plan.pipeline import PlanConfig, plan_clearing, plan_target
-    from sim.scene import Scene
 
     scene = Scene.load(Path(args.scene))
     cfg = PlanConfig()

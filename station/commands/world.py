@@ -44,8 +44,8 @@ def write_world(*, seed: int, n_boxes: int, out: Path, png: Path | None) -> dict
     """Write the scene (and the camera's colour image); returns what was written."""
     import cv2
 
+    from core.contacts import check_settled
     from hal.factory import RigConfig, create_rig
-    from sim.check import check_settled
     from sim.generator import generate_scene
 
     t0 = time.perf_counter()

@@ -33,17 +33,18 @@ from bt.cell import Cell, CellConfig
 from bt.recording import ShiftLog
 from bt.runner import Runner, TickInfo
 from bt.tree import build_tree
+from core.frames import Frame
+from core.scene import Scene
 from hal.clock import RealClock
 from hal.errors import TaskRefused
 from hal.factory import DeviceSpec, Rig, RigConfig, create_rig
 from hal.sim.operator import SimOperator
-from hal.types import Frame, OperatorTask
+from hal.types import OperatorTask
 from logbook.recorder import Recorder, RecorderConfig
 from perception.geometry import project
 from perception.perceive import Perceiver
 from plan.tasks import ExecPlan
 from sim.generator import generate_scene
-from sim.scene import Scene
 from station.kiosk.config import StationConfig
 
 #: Box overlay colours (BGR) by role.

@@ -6,9 +6,9 @@ from collections.abc import Iterator
 
 import pytest
 
+from core.scene import Scene
 from hal.factory import DeviceSpec, Rig, RigConfig, create_rig
 from sim.generator import generate_scene
-from sim.scene import Scene
 from skills import (
     BoxTarget,
     Progress,

@@ -15,11 +15,11 @@ from bt.mission import Allocate, Goal, PlanTask, ReplanLoop, face_of
 from bt.runner import Runner, TickInfo
 from bt.safety import HazardLatched, ReadInputs, SafeStop, guard
 from bt.steps import PersonPutsAway
+from core.scene import Box, Scene
 from hal.factory import RigConfig, create_rig
 from perception.perceive import Perceiver
 from plan.tasks import ExecPlan, Step
 from sim.generator import generate_scene
-from sim.scene import Box, Scene
 from station.scenarios import make_scenario, run_scenario
 
 

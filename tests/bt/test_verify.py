@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from bt.services import MotionMonitor
 from bt.steps import compare
+from core.scene import Box, Scene
 from hal.factory import RigConfig, create_rig
 from perception.perceive import _stable_ids
-from sim.scene import Box, Scene
 
 A = Box(id=1, size=(0.2, 0.25, 0.2), position=(0.2, 0.125, 0.1))
 B = Box(id=2, size=(0.2, 0.25, 0.2), position=(0.5, 0.125, 0.1))

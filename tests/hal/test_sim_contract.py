@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from core.frames import Pose
 from hal.clock import SimClock
 from hal.lifecycle import Device
 from hal.sim.arm import SimArm, SimArmConfig
@@ -15,7 +16,6 @@ from hal.sim.kinematics import TOOL_INTO_SHELF
 from hal.sim.operator import SimOperator, SimOperatorConfig
 from hal.sim.runtime import SimRuntime
 from hal.sim.suction import SimSuction, SimSuctionConfig
-from hal.types import Pose
 from tests.hal.contract import ArmContract, CameraContract, OperatorContract, SuctionContract
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from core.frames import Pose
 from hal.clock import SimClock
 from hal.errors import TaskRefused, UnreachableError
 from hal.sim.arm import SimArm, SimArmConfig
@@ -13,7 +14,6 @@ from hal.sim.kinematics import TOOL_INTO_SHELF
 from hal.sim.operator import SimOperator, SimOperatorConfig
 from hal.sim.runtime import SimRuntime
 from hal.sim.suction import SimSuction, SimSuctionConfig
-from hal.types import Pose
 
 
 def _wait(arm: SimArm, clock: SimClock, timeout_s: float = 60.0) -> float:

@@ -20,9 +20,9 @@ from contextlib import redirect_stderr, redirect_stdout
 from pathlib import Path
 from typing import Any
 
+from core.scene import Box, Scene
 from interaction.types import TARGETED_INTENTS, Intent
 from sim.generator import generate_scene
-from sim.scene import Box, Scene
 
 Case = dict[str, Any]  # one case as written to the JSON lines file
 Point = Sequence[float]  # a pointing position, shelf frame, metres

@@ -11,7 +11,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from sim.scene import Box, Scene
+from core.scene import Box, Scene
 
 
 def _b(  # noqa: PLR0917 - a compact table of boxes

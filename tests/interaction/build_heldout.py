@@ -13,8 +13,8 @@ import json
 from pathlib import Path
 from typing import Any
 
+from core.scene import Scene
 from sim.generator import generate_scene
-from sim.scene import Scene
 
 CASES: list[dict[str, Any]] = []
 

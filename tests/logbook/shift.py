@@ -8,11 +8,11 @@ from typing import Any
 
 import py_trees
 
+from core.scene import Box, Scene
 from logbook import topics
 from logbook.bench import synthetic_frame
 from logbook.recorder import Recorder, RecorderConfig
 from logbook.ticks import TickRecorder
-from sim.scene import Box, Scene
 
 SCENE = Scene(
     boxes=(

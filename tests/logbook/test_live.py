@@ -9,9 +9,9 @@ import pytest
 from websockets.sync import client as websockets
 from websockets.typing import Subprotocol
 
-from hal.types import Frame
+from core.camera import Intrinsics
+from core.frames import Frame
 from logbook.live import LiveView
-from sim.camera import Intrinsics
 
 
 def test_live_view_advertises_json_and_image_channels_to_a_client() -> None:

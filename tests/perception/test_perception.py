@@ -11,15 +11,15 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from core.frames import Frame
+from core.scene import Box, Scene
 from hal.factory import Rig, RigConfig, create_rig
 from hal.sim.camera import ARM_SEGMENT, SimCamera
-from hal.types import Frame
 from perception.dataset import yolo_label_lines
 from perception.errors import FrameError, PerceptionError, WeightsCorruptError, WeightsMissingError
 from perception.evaluate import ap_records, mask_ap
 from perception.perceive import Perceiver, PerceptionConfig, _split_seams
 from perception.segment import Detection, GeometricSegmenter, SegmenterConfig, load_yolo
-from sim.scene import Box, Scene
 
 SCENE = Scene(
     boxes=(

@@ -7,10 +7,10 @@ import socket
 
 import pytest
 
+from core.scene import Box, Scene
 from hal.factory import RigConfig, create_rig
 from hal.sim.camera import SimCamera
 from perception.segment import DEFAULT_WEIGHTS, YoloSegmenter, load_yolo
-from sim.scene import Box, Scene
 
 SCENE = Scene(
     boxes=(

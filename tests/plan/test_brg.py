@@ -7,9 +7,9 @@ import math
 import pybullet
 import pytest
 
+from core.scene import Box, Scene
 from sim.brg import BrgConfig, _map, brg_of_twin, compute_brg
 from sim.generator import generate_scene
-from sim.scene import Box, Scene
 from sim.twin import Twin, UnstableSceneError
 from sim.world import ShelfWorld
 

@@ -8,10 +8,11 @@ import math
 import networkx as nx
 import pytest
 
+from core.frames import Pose
+from core.scene import Box, Scene
 from hal.clock import SimClock
 from hal.sim.arm import SimArm, SimArmConfig
 from hal.sim.kinematics import TOOL_INTO_SHELF
-from hal.types import Pose
 from plan.graph import build_graph
 from plan.pipeline import PlanConfig, measure
 from plan.schedule import (
@@ -27,7 +28,6 @@ from plan.schedule import (
 from plan.tasks import PlanRequest, make_plan
 from plan.timing import TimingConfig, robot_extract_s, robot_times
 from sim.generator import generate_scene
-from sim.scene import Box, Scene
 
 
 def columns_scene(

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from sim.check import check_settled, check_stable, penetration_depth_m, supports_of
-from sim.scene import Box, Scene
+from core.contacts import check_settled, penetration_depth_m, supports_of
+from core.scene import Box, Scene
+from sim.check import check_stable
 from tests.conftest import column_scene
 
 

@@ -8,8 +8,10 @@ import sys
 
 import pytest
 
-from sim.check import check_settled, check_stable, supports_of
-from sim.generator import PAPER_SIZES, generate_scene
+from core.catalogue import PAPER_SIZES
+from core.contacts import check_settled, supports_of
+from sim.check import check_stable
+from sim.generator import generate_scene
 from sim.world import ShelfWorld
 
 

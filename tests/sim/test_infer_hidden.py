@@ -4,9 +4,9 @@ from __future__ import annotations
 
 import pytest
 
-from sim.check import check_settled
-from sim.repair import infer_hidden_supports
-from sim.scene import Box, Scene
+from core.contacts import check_settled
+from core.repair import infer_hidden_supports
+from core.scene import Box, Scene
 
 
 def _floating(bottom_m: float, height_m: float) -> Scene:

@@ -9,7 +9,7 @@ from typing import Any
 
 import pytest
 
-from sim.scene import Box, Scene, SceneError
+from core.scene import Box, Scene, SceneError
 
 GOOD: dict[str, Any] = {
     "version": 1,

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import cv2
 
-from sim.scene import Scene
+from core.scene import Scene
 
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:

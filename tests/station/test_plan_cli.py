@@ -7,7 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-from sim.scene import Box, Scene
+from core.scene import Box, Scene
 
 
 def _run(*args: str) -> subprocess.CompletedProcess[str]:

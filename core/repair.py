@@ -23,8 +23,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, replace
 
-from sim.check import CONTACT_TOL_M, MIN_CONTACT_AREA_M2, footprint_overlap_m2, penetration_depth_m
-from sim.scene import Box, Scene
+from core.contacts import (
+    CONTACT_TOL_M,
+    MIN_CONTACT_AREA_M2,
+    footprint_overlap_m2,
+    penetration_depth_m,
+)
+from core.scene import Box, Scene
 
 
 @dataclass(frozen=True)
