@@ -11,6 +11,7 @@ world and its clock); the factory creates it when any device is simulated.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -124,15 +125,21 @@ class Rig:
         self.close()
 
     def close(self) -> None:
-        """Stop the arm first, then shut every device down (reverse order)."""
-        arm = self.devices.get("arm")
-        if isinstance(arm, Arm):
-            arm.stop()
-        for kind in reversed(DEVICE_ORDER):
-            self.devices[kind].shutdown()
-        if self.runtime is not None:
-            self.runtime.close()
-            self.runtime = None
+        """Stop the arm first, then shut every device down (reverse order).
+
+        Every device is shut down and the runtime closed even when one of them
+        raises; the last error raised propagates, the earlier ones chained to it as
+        its context (an ExitStack).
+        """
+        with contextlib.ExitStack() as stack:
+            if self.runtime is not None:
+                runtime, self.runtime = self.runtime, None
+                stack.callback(runtime.close)
+            for kind in DEVICE_ORDER:  # callbacks run last-in first-out: reverse order
+                stack.callback(self.devices[kind].shutdown)
+            arm = self.devices.get("arm")
+            if isinstance(arm, Arm):
+                stack.callback(arm.stop)
 
 
 D = TypeVar("D", bound=Device)

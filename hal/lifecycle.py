@@ -18,6 +18,7 @@ from __future__ import annotations
 import contextlib
 import enum
 import threading
+from collections.abc import Callable
 from typing import Self
 
 from hal.errors import LifecycleError, NotActiveError, NotConfiguredError
@@ -84,16 +85,33 @@ class Device:
             self._on_cleanup()
 
     def shutdown(self) -> None:
-        """Leave any state for FINALIZED; never raises for state."""
+        """Leave any state for FINALIZED; never raises for state.
+
+        Every step runs even when an earlier one raises (a deactivate that fails
+        still closes comms and releases the device); the device is FINALIZED at the
+        end, and the first error is raised then.
+        """
         with self._lock:
             if self._state is State.FINALIZED:
                 return
-            if self._state is State.ACTIVE:
-                self._on_deactivate()
-            if self._state in (State.ACTIVE, State.INACTIVE):
-                self._on_cleanup()
+            was = self._state
             self._state = State.FINALIZED
-            self._on_shutdown()
+            steps: list[tuple[str | None, Callable[[], None]]] = []
+            if was is State.ACTIVE:
+                steps.append(("deactivate", self._on_deactivate))
+            if was in (State.ACTIVE, State.INACTIVE):
+                steps.append((None, self._on_cleanup))
+            steps.append(("shutdown", self._on_shutdown))
+            first: Exception | None = None
+            for injectable, step in steps:
+                try:
+                    if injectable is not None:
+                        self._faults.check(injectable)
+                    step()
+                except Exception as e:
+                    first = first or e
+            if first is not None:
+                raise first
 
     def __enter__(self) -> Self:
         self.configure()

@@ -64,3 +64,46 @@ def test_a_device_that_fails_to_start_leaves_nothing_running() -> None:
 def test_simulated_devices_need_a_scene() -> None:
     with pytest.raises(ConfigError, match="need a scene"):
         create_rig(RigConfig())
+
+
+def test_a_deactivate_that_fails_in_shutdown_still_closes_comms_and_finalizes() -> None:
+    from hal.faults import FaultConfig
+    from hal.lifecycle import Device
+
+    class Recording(Device):
+        def __init__(self) -> None:
+            super().__init__(FaultConfig(fail_on={"deactivate": 1}))
+            self.calls: list[str] = []
+
+        def _on_deactivate(self) -> None:
+            self.calls.append("deactivate")
+
+        def _on_cleanup(self) -> None:
+            self.calls.append("cleanup")
+
+        def _on_shutdown(self) -> None:
+            self.calls.append("shutdown")
+
+    dev = Recording()
+    dev.configure()
+    dev.activate()
+    with pytest.raises(Exception, match="deactivate failed"):
+        dev.shutdown()
+    assert dev.calls == ["cleanup", "shutdown"]
+    assert dev.lifecycle is State.FINALIZED
+    dev.shutdown()  # finalized: nothing more, no error
+
+
+def test_a_rig_whose_camera_fails_to_shut_down_still_shuts_down_every_device() -> None:
+    rig = create_rig(
+        RigConfig.from_mapping({"camera": {"faults": {"fail_on": {"shutdown": 1}}}}),
+        scene=column_scene(),
+        clock=SimClock(),
+    )
+    rig.__enter__()
+    runtime = rig.runtime
+    assert runtime is not None
+    with pytest.raises(Exception, match="camera: shutdown failed"):
+        rig.close()
+    assert all(d.lifecycle is State.FINALIZED for d in rig.devices.values())
+    assert rig.runtime is None
