@@ -31,8 +31,8 @@ class CellConfig:
     """Settings of the tree. Times in seconds of the cell's clock."""
 
     tick_hz: float = 10.0
-    #: Simulated clock: results of workers are handed over after these (modelled) latencies.
-    lockstep: bool = True
+    #: On a lockstep clock (simulated) results of workers are handed over after these
+    #: modelled latencies; on the wall clock, when they are ready.
     perceive_latency_s: float = 0.3
     plan_latency_s: float = 1.0
     answer_timeout_s: float = 20.0
@@ -94,7 +94,7 @@ class Cell:
         #: The arm as the tree commands it (each command also logged).
         self.arm = LoggedArm(rig.arm, self.outbox, rig.clock)
         self.fx = Effectors(self.arm, rig.suction)
-        self.workers = Workers(rig.clock, lockstep=self.config.lockstep)
+        self.workers = Workers(rig.clock)
         self.stream = CameraStream(
             rig.camera, rig.clock, monitor_period_s=self.config.monitor_period_s
         )

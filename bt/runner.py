@@ -67,9 +67,7 @@ class Runner:
     def tick_once(self) -> TickInfo:
         cell = self.cell
         cell.workers.barrier()
-        runtime = cell.rig.runtime
-        if runtime is not None:
-            runtime.sync()  # the simulated world moves on between ticks, as the real one would
+        cell.rig.sync()  # a simulated world moves on between ticks, as the real one does
         cell.stream.service()
         t0 = time.perf_counter()
         self.tree.tick()

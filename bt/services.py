@@ -86,9 +86,9 @@ def reset_planner() -> None:
 class Workers:
     """Thread and process pools, with modelled latencies in lockstep mode."""
 
-    def __init__(self, clock: Clock, *, lockstep: bool) -> None:
+    def __init__(self, clock: Clock) -> None:
         self.clock = clock
-        self.lockstep = lockstep
+        self.lockstep = clock.lockstep
         self._threads = cf.ThreadPoolExecutor(max_workers=2, thread_name_prefix="shelfmate-job")
         self._jobs: list[Job] = []
         self._lock = threading.Lock()

@@ -17,7 +17,9 @@ Distortion models (coefficients in OpenCV's order ``k1, k2, p1, p2, k3``):
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -93,6 +95,22 @@ class Intrinsics:
         if self.model == "inverse_brown_conrady":
             return _polynomial(x, y, self.coeffs)
         return _invert(x, y, self.coeffs)
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any]) -> Intrinsics:
+        """From :meth:`to_dict`'s form; a mapping without ``model`` is a pinhole.
+
+        Raises:
+            ValueError: an unknown key or a bad value, by name.
+        """
+        allowed = {f.name for f in fields(cls)}
+        unknown = sorted(set(data) - allowed)
+        if unknown:
+            raise ValueError(f"intrinsics: unknown keys {unknown} (allowed: {sorted(allowed)})")
+        values = dict(data)
+        if "coeffs" in values:
+            values["coeffs"] = tuple(float(c) for c in values["coeffs"])
+        return cls(**values)
 
     def to_dict(self) -> dict[str, object]:
         return {

@@ -13,7 +13,14 @@ from typing import Protocol
 
 
 class Clock(Protocol):
-    """A monotonic clock in seconds."""
+    """A monotonic clock in seconds.
+
+    ``lockstep``: time moves only when the tick loop moves it (a simulation); work
+    that takes time (perception, planning, speech) is then given its modelled latency
+    on this clock instead of the wall time it took.
+    """
+
+    lockstep: bool
 
     def now(self) -> float: ...
 
@@ -22,6 +29,8 @@ class Clock(Protocol):
 
 class RealClock:
     """Wall time (``time.monotonic``) since construction."""
+
+    lockstep = False
 
     def __init__(self) -> None:
         self._t0 = time.monotonic()
@@ -36,6 +45,8 @@ class RealClock:
 
 class SimClock:
     """Simulated time that only moves when told: ``advance()`` or ``sleep()``."""
+
+    lockstep = True
 
     def __init__(self, start_s: float = 0.0) -> None:
         self._t = start_s

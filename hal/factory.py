@@ -6,7 +6,8 @@ missing optional SDK only matters to the backend that needs it. An unknown
 backend name raises UnknownBackendError listing the valid ones.
 
 Simulated devices share one :class:`~hal.sim.runtime.SimRuntime` (the ground-truth
-world and its clock); the factory creates it when any device is simulated.
+world and its clock); the factory creates it when a backend needs it. Backends may
+be mixed (a real camera beside a simulated arm): each declares what it needs.
 """
 
 from __future__ import annotations
@@ -19,7 +20,7 @@ from types import TracebackType
 from typing import Any, TypeVar
 
 from core.scene import Scene
-from hal.clock import Clock, SimClock
+from hal.clock import Clock, RealClock, SimClock
 from hal.config import from_mapping
 from hal.errors import BackendUnavailable, ConfigError, UnknownBackendError
 from hal.interfaces import Arm, Operator, RGBDCamera, Suction
@@ -28,7 +29,10 @@ from sim.world import PhysicsConfig
 
 #: device kind -> backend name -> (class path, config class path)
 BACKENDS: dict[str, dict[str, tuple[str, str]]] = {
-    "camera": {"sim": ("hal.sim.camera:SimCamera", "hal.sim.camera:SimCameraConfig")},
+    "camera": {
+        "sim": ("hal.sim.camera:SimCamera", "hal.sim.camera:SimCameraConfig"),
+        "file": ("hal.files.camera:FileCamera", "hal.files.camera:FileCameraConfig"),
+    },
     "arm": {"sim": ("hal.sim.arm:SimArm", "hal.sim.arm:SimArmConfig")},
     "suction": {"sim": ("hal.sim.suction:SimSuction", "hal.sim.suction:SimSuctionConfig")},
     "operator": {"sim": ("hal.sim.operator:SimOperator", "hal.sim.operator:SimOperatorConfig")},
@@ -88,7 +92,15 @@ class Rig:
     def __init__(self, devices: Mapping[str, Device], clock: Clock, runtime: Any | None) -> None:
         self.devices = dict(devices)
         self.clock = clock
-        self.runtime = runtime  # hal.sim.runtime.SimRuntime when any device is simulated
+        #: hal.sim.runtime.SimRuntime when a device is simulated: the ground truth, for
+        #: scenarios, benchmarks and tests only (the tree never reads it).
+        self.runtime = runtime
+
+    def sync(self) -> None:
+        """Let the simulated world catch up with the clock (between ticks, as the real
+        world moves on by itself); nothing for a rig of real devices."""
+        if self.runtime is not None:
+            self.runtime.sync()
 
     @property
     def camera(self) -> RGBDCamera:
@@ -164,34 +176,51 @@ def _load(dotted: str) -> type[Any]:
 def create_rig(config: RigConfig, *, scene: Scene | None = None, clock: Clock | None = None) -> Rig:
     """Build (not configure) the devices of ``config``.
 
+    Each backend class declares what it needs beside its config (``needs``): the
+    simulated world is created only when a backend needs it, and only those get it;
+    the suction cup gets the arm it is mounted on. A rig made only of simulated
+    devices runs on a :class:`SimClock` unless told otherwise (a simulation runs as
+    fast as it can); a rig with any other device runs on the wall clock.
+
     Args:
         scene: the ground-truth shelf for simulated devices (required when any is).
-        clock: defaults to a SimClock, so a simulation runs as fast as it can.
+        clock: the rig's clock; a SimClock is refused when a device is not simulated.
+
+    Raises:
+        ConfigError: a SimClock for a rig with a real device, no scene for a simulated
+            one, or a backend that does not build a device.
     """
-    clock = clock or SimClock()
+    classes = {
+        kind: _load(BACKENDS[kind][getattr(config, kind).backend][0]) for kind in DEVICE_ORDER
+    }
+    real = [f"{k}: {getattr(config, k).backend}" for k, c in classes.items() if not c.simulated]
+    if real and isinstance(clock, SimClock):
+        raise ConfigError(
+            f"a rig with real devices ({', '.join(real)}) runs on the wall clock, not a SimClock"
+        )
+    rig_clock: Clock = clock or (RealClock() if real else SimClock())
     runtime = None
-    if any(getattr(config, k).backend == "sim" for k in DEVICE_ORDER):
+    if any("runtime" in c.needs for c in classes.values()):
         if scene is None:
             raise ConfigError("simulated devices need a scene (the ground-truth shelf)")
         from hal.sim.runtime import SimRuntime
 
-        runtime = SimRuntime(scene, clock, config.physics)
+        runtime = SimRuntime(scene, rig_clock, config.physics)
     devices: dict[str, Device] = {}
     for kind in DEVICE_ORDER:
         spec: DeviceSpec = getattr(config, kind)
-        cls_path, cfg_path = BACKENDS[kind][spec.backend]
-        cfg = from_mapping(_load(cfg_path), spec.settings, f"hal.{kind}")
-        devices[kind] = _construct(kind, _load(cls_path), cfg, runtime, devices)
-    return Rig(devices, clock, runtime)
+        cfg = from_mapping(_load(BACKENDS[kind][spec.backend][1]), spec.settings, f"hal.{kind}")
+        provided = {"runtime": runtime, "clock": rig_clock, "arm": devices.get("arm")}
+        devices[kind] = _construct(kind, classes[kind], cfg, provided)
+    return Rig(devices, rig_clock, runtime)
 
 
-def _construct(
-    kind: str, cls: type[Any], cfg: Any, runtime: Any, built: Mapping[str, Device]
-) -> Device:
-    if kind == "suction" and runtime is not None:
-        dev = cls(cfg, runtime, built["arm"])
-    else:
-        dev = cls(cfg, runtime) if runtime is not None else cls(cfg)
+def _construct(kind: str, cls: type[Any], cfg: Any, provided: Mapping[str, Any]) -> Device:
+    needs: tuple[str, ...] = getattr(cls, "needs", ())
+    missing = [n for n in needs if provided.get(n) is None]
+    if missing:
+        raise ConfigError(f"the {kind} backend {cls.__name__} needs {', '.join(missing)}")
+    dev = cls(cfg, **{n: provided[n] for n in needs})
     if not isinstance(dev, Device):
         raise ConfigError(f"the {kind} backend {cls.__name__} does not build a hal Device")
     return dev

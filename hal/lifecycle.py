@@ -19,7 +19,7 @@ import contextlib
 import enum
 import threading
 from collections.abc import Callable
-from typing import Self
+from typing import ClassVar, Self
 
 from hal.errors import LifecycleError, NotActiveError, NotConfiguredError
 from hal.faults import FaultConfig, FaultInjector
@@ -40,6 +40,13 @@ class Device:
     """
 
     name = "device"
+    #: What the factory hands the constructor after the config, by keyword:
+    #: ``runtime`` (the shared simulated world), ``arm`` (the arm device, built first:
+    #: a real vacuum is a digital output of the arm's controller), ``clock``.
+    needs: ClassVar[tuple[str, ...]] = ()
+    #: A simulated backend (runs on the simulated world and may run on a SimClock);
+    #: a rig with any other device runs on the wall clock.
+    simulated: ClassVar[bool] = False
 
     def __init__(self, faults: FaultConfig | None = None) -> None:
         self._state = State.UNCONFIGURED
@@ -108,7 +115,7 @@ class Device:
                     if injectable is not None:
                         self._faults.check(injectable)
                     step()
-                except Exception as e:
+                except Exception as e:  # noqa: BLE001 - every step runs; the first error is raised below
                     first = first or e
             if first is not None:
                 raise first

@@ -134,22 +134,11 @@ def load_recording(path: str | Path) -> Recording:
     for k, p in sorted(info.items()):
         if k not in colour or k not in depth:
             continue  # the crash took the images of the last capture
-        i = p["intrinsics"]
         rec.frames.append(
             Frame(
                 color=colour[k],
                 depth_m=depth[k].astype(np.float32),
-                intrinsics=Intrinsics(
-                    width=i["width"],
-                    height=i["height"],
-                    fx=i["fx"],
-                    fy=i["fy"],
-                    cx=i["cx"],
-                    cy=i["cy"],
-                    # logs before distortion was recorded: a pinhole
-                    model=i.get("model", "none"),
-                    coeffs=tuple(i.get("coeffs", (0.0,) * 5)),
-                ),
+                intrinsics=Intrinsics.from_dict(p["intrinsics"]),
                 T_shelf_cam=np.asarray(p["T_shelf_cam"], dtype=np.float64),
                 t_s=float(p["t_s"]),
                 seq=int(p["seq"]),

@@ -87,6 +87,9 @@ class _Motion:
 class SimArm(Arm):
     """A kinematic arm on the simulated cell (not rendered, does not collide)."""
 
+    needs = ("runtime",)
+    simulated = True
+
     def __init__(self, config: SimArmConfig, runtime: SimRuntime) -> None:
         super().__init__(config.faults)
         self.config = config

@@ -67,6 +67,9 @@ class SimCameraConfig:
 class SimCamera(RGBDCamera):
     """A camera looking at the simulated shelf."""
 
+    needs = ("runtime",)
+    simulated = True
+
     def __init__(self, config: SimCameraConfig, runtime: SimRuntime) -> None:
         super().__init__(config.faults)
         self.config = config

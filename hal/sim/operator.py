@@ -126,6 +126,9 @@ class SimOperatorConfig:
 class SimOperator(Operator):
     """The person, on the simulated cell."""
 
+    needs = ("runtime",)
+    simulated = True
+
     def __init__(self, config: SimOperatorConfig, runtime: SimRuntime) -> None:
         super().__init__(config.faults)
         self.config = config

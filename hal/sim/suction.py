@@ -17,7 +17,7 @@ import pybullet
 
 from hal.errors import ConfigError, VacuumLost
 from hal.faults import FaultConfig
-from hal.interfaces import FaultLatch, Suction
+from hal.interfaces import Arm, FaultLatch, Suction
 from hal.sim.arm import SimArm
 from hal.sim.kinematics import Vec, matrix_to_quat, quat_to_matrix
 from hal.sim.runtime import SimRuntime
@@ -48,7 +48,14 @@ class SimSuctionConfig:
 class SimSuction(Suction):
     """A suction cup at a :class:`SimArm`'s TCP."""
 
-    def __init__(self, config: SimSuctionConfig, runtime: SimRuntime, arm: SimArm) -> None:
+    needs = ("runtime", "arm")
+    simulated = True
+
+    def __init__(self, config: SimSuctionConfig, runtime: SimRuntime, arm: Arm) -> None:
+        if not isinstance(arm, SimArm):
+            raise ConfigError(
+                f"the simulated suction cup needs the simulated arm, not {type(arm).__name__}"
+            )
         super().__init__(config.faults)
         self.config = config
         self.runtime = runtime

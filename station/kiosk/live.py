@@ -2,8 +2,9 @@
 
 :class:`LiveStation` builds a simulated rig on a :class:`~hal.clock.RealClock`
 (a seeded scene; the person is the operator at the screen, so the simulated
-person's tasks end when the kiosk's Done / Can't buttons say so), the cell with
-``lockstep=False``, the tree of :func:`bt.tree.build_tree`, a
+person's tasks end when the kiosk's Done / Can't buttons say so), the cell (on the
+wall clock, so workers' results arrive when they are ready), the tree of
+:func:`bt.tree.build_tree`, a
 :class:`~bt.runner.Runner` and a :class:`~bt.recording.ShiftLog` (with an MCAP
 recorder into the log directory). A post-tick handler copies what the page
 shows into a :class:`Snapshot` under a lock, so HTTP threads never read the
@@ -155,9 +156,7 @@ class LiveStation:
                 raise
 
     def _run(self, rig: Rig) -> None:
-        cell = Cell(
-            rig, CellConfig(lockstep=False, roles=self.config.roles), self.perceiver or Perceiver()
-        )
+        cell = Cell(rig, CellConfig(roles=self.config.roles), self.perceiver or Perceiver())
         tree = build_tree(cell)
         runner = Runner(cell, tree)
         recorder = None

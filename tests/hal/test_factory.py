@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+from pathlib import Path
+
+import numpy as np
 import pytest
 
 from hal.clock import SimClock
@@ -107,3 +110,45 @@ def test_a_rig_whose_camera_fails_to_shut_down_still_shuts_down_every_device() -
         rig.close()
     assert all(d.lifecycle is State.FINALIZED for d in rig.devices.values())
     assert rig.runtime is None
+
+
+def test_a_rig_with_a_file_camera_beside_a_simulated_arm_runs_on_the_wall_clock(
+    tmp_path: Path,
+) -> None:
+    from hal.clock import RealClock
+    from hal.files.camera import FileCamera, save_frames
+    from hal.sim.arm import SimArm
+
+    with create_rig(RigConfig(), scene=column_scene(), clock=SimClock()) as sim_rig:
+        recorded = [sim_rig.camera.read(), sim_rig.camera.read()]
+    path = tmp_path / "frames.npz"
+    save_frames(path, recorded)
+    config = RigConfig.from_mapping({"camera": {"backend": "file", "path": str(path)}})
+    rig = create_rig(config, scene=column_scene())
+    assert isinstance(rig.clock, RealClock)
+    assert isinstance(rig.camera, FileCamera)
+    assert not hasattr(rig.camera, "runtime")  # the simulated world is not the camera's
+    assert isinstance(rig.arm, SimArm)
+    with rig:
+        frames = [rig.camera.read() for _ in range(3)]
+        assert rig.arm.state().q_rad  # the simulated arm runs on the same clock
+    assert [f.seq for f in frames] == [1, 2, 3]
+    assert np.array_equal(frames[0].color, recorded[0].color)
+    assert np.array_equal(frames[2].depth_m, recorded[0].depth_m, equal_nan=True)  # it loops
+    assert frames[1].intrinsics == recorded[1].intrinsics
+
+
+def test_a_sim_clock_is_refused_for_a_rig_with_a_device_that_is_not_simulated(
+    tmp_path: Path,
+) -> None:
+    config = RigConfig.from_mapping({"camera": {"backend": "file", "path": "frames.npz"}})
+    with pytest.raises(ConfigError, match=r"real devices \(camera: file\) runs on the wall"):
+        create_rig(config, scene=column_scene(), clock=SimClock())
+
+
+def test_a_file_camera_without_its_file_says_which_file() -> None:
+    config = RigConfig.from_mapping({"camera": {"backend": "file", "path": "/no/such.npz"}})
+    rig = create_rig(config, scene=column_scene())
+    with pytest.raises(Exception, match=r"camera: cannot read frames from /no/such.npz"):
+        rig.camera.configure()
+    rig.close()

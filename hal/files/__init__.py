@@ -1,0 +1,1 @@
+"""hal/files: devices backed by files instead of hardware or the simulator."""
