@@ -19,7 +19,9 @@ from bt.services import CameraStream, Hazards, MotionMonitor, Outbox, Workers
 from core.frames import Frame
 from hal.errors import ConfigError
 from hal.factory import Rig
+from hal.types import RobotAct
 from interaction.dialogue import Dialogue
+from interaction.phrases import Phrasebook
 from perception.perceive import Perceiver, PerceptionConfig
 from plan.pipeline import PlanConfig
 from skills import SkillConfig
@@ -55,6 +57,8 @@ class CellConfig:
     skills: SkillConfig = field(default_factory=SkillConfig)
     plan: PlanConfig = field(default_factory=PlanConfig)
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    #: What the robot says, by phrase key (interaction.phrases); rewordings allowed.
+    phrases: Phrasebook = field(default_factory=Phrasebook)
 
     def __post_init__(self) -> None:
         if not 1 <= self.tick_hz <= 100:
@@ -124,23 +128,29 @@ class Cell:
         self.stream.on_frame(self._watch)
 
     # --- what the robot says -------------------------------------------------
-    def say(self, text: str, *, asked: bool = False) -> None:
-        """Say a sentence to the person (and log it)."""
-        self.rig.operator.tell(text)
-        if asked:
+    def say(self, key: str, *, box: int | None = None, **fields: Any) -> RobotAct:
+        """Say the phrase ``key`` (interaction.phrases) to the person, and log it.
+
+        Acts that ask something (a question, a proposal) count as questions asked.
+        """
+        act = self.config.phrases.act(key, box=box, **fields)
+        self.rig.operator.tell(act)
+        if act.asks:
             self.questions_asked += 1
         self.outbox.put(
             "/dialogue",
             {
                 "t_s": self.clock.now(),
-                "kind": "asked" if asked else "said",
-                "text": text,
+                "kind": "asked" if act.asks else "said",
+                "text": act.text,
                 "source": "robot",
+                "act": act.kind.value,
                 "latency_ms": None,
                 "stt_ms": None,
                 "llm_ms": None,
             },
         )
+        return act
 
     # --- kiosk inputs ----------------------------------------------------------
     def press_stop(self) -> None:
@@ -154,8 +164,8 @@ class Cell:
 
     # --- watching the shelf ------------------------------------------------------
     def _watch(self, frame: Frame) -> None:
-        if self.rig.operator.state().pointing_at is not None:
-            return  # the person's arm is in front of the shelf
+        # Something in front of a face (a pointing arm, a box carried past) is nearer
+        # than the face and is not counted as motion (MotionMonitor.moved).
         self.moved_boxes = self.monitor.moved(frame, self.busy_boxes)
 
     def close(self) -> None:

@@ -255,7 +255,7 @@ class Perceive(CellBehaviour):
         if self.clear_view and pointing.pointing and self.blocked < self.MAX_BLOCKED:
             self.blocked += 1  # an arm held out toward the shelf hides boxes
             if self.blocked == 1:
-                self.cell.say("Please lower your arm so that I can see the shelf.")
+                self.cell.say("clear_view")
             self.run.start()
             self.feedback_message = "waiting for a clear view"
             return Status.RUNNING
@@ -311,7 +311,7 @@ class Disambiguate(CellBehaviour):
                 self.answer, self.bb.inbox = self.bb.inbox[0], self.bb.inbox[1:]
                 self.run.start()  # the answer may come with a pointing arm: look again
             elif self.now() - self.waiting_since > self.cell.config.answer_timeout_s:
-                self.cell.say("I got no answer, so I will not do anything.")
+                self.cell.say("no_answer_idle")
                 return self.fail(f"no answer within {self.cell.config.answer_timeout_s:.0f} s")
             else:
                 self.feedback_message = "waiting for an answer"
@@ -345,13 +345,16 @@ class Disambiguate(CellBehaviour):
                 self.proposals, self.text = ids[:4], text
                 return self._propose()
             if self.asked >= self.cell.config.max_questions:
-                self.cell.say("I still cannot tell which box you mean; please start again.")
+                self.cell.say("still_ambiguous")
                 return self.fail(f"still ambiguous after {self.asked} questions")
             self.asked += 1
-            self.cell.say(g.question, asked=True)
+            self.cell.say("point_please" if g.ask_to_point else "which_box", question=g.question)
             self.waiting_since = self.now()
             return Status.RUNNING
-        self.cell.say(g.reply or "Sorry, I did not understand that.")
+        if g.reply:
+            self.cell.say("reply", reply=g.reply)
+        else:
+            self.cell.say("not_understood")
         return self.fail(f"not a task: {text!r} ({g.intent.value})")
 
     def _propose(self) -> Status:
@@ -359,13 +362,13 @@ class Disambiguate(CellBehaviour):
         rig, scene = self.cell.rig, self.bb.scene
         if not self.proposals:
             rig.operator.show(None)
-            self.cell.say("Then I cannot tell which box you mean; please start again.")
+            self.cell.say("none_confirmed")
             return self.fail("none of the boxes proposed was the one meant")
         box = self.proposals.pop(0)
         self.proposed = box
         rig.operator.show(box, at_m=face_of(scene, box))
         colour = scene.box(box).color
-        self.cell.say(f"Do you mean box {box}, the {colour} one I highlight? OK?", asked=True)
+        self.cell.say("confirm_box", box=box, colour=colour)
         self.waiting_since = self.now()
         return Status.RUNNING
 
@@ -389,7 +392,10 @@ class Disambiguate(CellBehaviour):
         goal = Goal(next(self.cell.task_ids), kind, target, text, seen_as)
         self.bb.goal, self.bb.request = goal, None
         self.bb.scene_fresh = False  # plan on a new look, without the pointing arm
-        self.cell.say("OK, I will clear the shelf." if target is None else f"OK, box {target}.")
+        if target is None:
+            self.cell.say("ack_clear")
+        else:
+            self.cell.say("ack_box", box=target)
         self.cell.outbox.put(
             "/task",
             {
@@ -483,7 +489,7 @@ class PlanTask(CellBehaviour):
         ]
         if len(same) != 1:
             return goal
-        self.cell.say(f"Box {goal.target} is box {same[0]} in my new view.")
+        self.cell.say("renumbered", old=goal.target, new=same[0])
         goal = replace(goal, target=same[0], seen_as=scene.box(same[0]))
         self.bb.goal = goal
         return goal
@@ -501,7 +507,7 @@ class PlanTask(CellBehaviour):
         try:
             plan: ExecPlan = self.job.result()
         except PlanError as e:
-            self.cell.say(f"I cannot do that safely: {e}.")
+            self.cell.say("unsafe", reason=str(e))
             return self.fail(f"no plan: {e}")
         except UnstableSceneError as e:
             # What was perceived cannot stand: look again, and with the depth segmenter
@@ -510,7 +516,7 @@ class PlanTask(CellBehaviour):
             self.cell.cross_check = True
             return self.fail(f"the perceived shelf is not stable: {e}")
         except Exception as e:  # noqa: BLE001 - a crashed planner ends the task, not the tree
-            self.cell.say("My planner failed, so I stop this task.")
+            self.cell.say("planner_failed")
             return self.fail(f"planner failed: {type(e).__name__}: {e}")
         self.bb.plan = plan
         brg, schedule = _plan_json(plan, self.now(), next(self.cell.plan_ids))
@@ -568,9 +574,9 @@ class Allocate(CellBehaviour):
             return
         why = f" ({plan.why})" if plan.why else ""
         if not self.share or set(self.share) <= set(self.bb.accepted or ()):
-            self.cell.say(f"{text}{why}.")
+            self.cell.say("plan", split=text, why=why)
             return
-        self.cell.say(f"{text}{why}. OK?", asked=True)
+        self.cell.say("plan_ok", split=text, why=why)
         self.waiting_since = self.now()
 
     def update(self) -> Status:
@@ -584,12 +590,12 @@ class Allocate(CellBehaviour):
                 return Status.SUCCESS
             if intent is Intent.NO:
                 if (self.bb.roles or self.cell.config.roles) != "robot":
-                    self.cell.say("All right, I will try to do it alone.")
+                    self.cell.say("alone")
                     self.bb.roles, self.bb.replan = "robot", True
                     return self.fail("the person declined their share; replanning robot-only")
                 return self.fail("the person declined")
         if self.now() - self.waiting_since > self.cell.config.answer_timeout_s:
-            self.cell.say("I got no answer, so I stop this task.")
+            self.cell.say("no_answer_stop")
             return self.fail(f"no answer within {self.cell.config.answer_timeout_s:.0f} s")
         self.feedback_message = "waiting for the person to accept"
         return Status.RUNNING
@@ -638,12 +644,11 @@ class ReportDone(CellBehaviour):
         goal: Goal = self.bb.goal
         plan: ExecPlan | None = self.bb.plan
         if goal.kind == "clear":
-            text = "The shelf is clear."
+            self.cell.say("done_clear")
         elif plan is not None and not plan.steps:
-            text = f"Box {goal.target} is no longer on the shelf."
+            self.cell.say("done_gone", box=goal.target)
         else:
-            text = f"Box {goal.target} is off the shelf."
-        self.cell.say(text)
+            self.cell.say("done_off", box=goal.target)
         _finish(self.cell, goal, "succeeded", None)
         self.bb.goal, self.bb.accepted, self.bb.roles = None, None, None
         return Status.SUCCESS

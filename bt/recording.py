@@ -37,20 +37,32 @@ def _schema(title: str, **props: str | list[str]) -> dict[str, Any]:
 SCHEMAS: dict[str, dict[str, Any]] = {
     "/grounding": _schema("shelfmate.interaction.Grounding", text="string"),
     "/input": _schema("shelfmate.Input", kind="string", text="string"),
-    "/hal/operator": _schema("shelfmate.hal.Operator", done="integer", holding=["integer", "null"]),
+    "/hal/operator": _schema("shelfmate.hal.Operator", answered="integer", answers="array"),
     "/hal/camera/info": _schema("shelfmate.hal.CameraInfo", seq="integer", T_shelf_cam="array"),
     "/cell/config": _schema("shelfmate.CellConfig", roles="string", extract_kind="string"),
 }
 
 
 def operator_payload(state: OperatorState) -> dict[str, Any]:
+    """What the station knows of the person: the open task and every answer so far."""
     task = state.task
     return {
         "t_s": state.t_s,
-        "done": len(state.done),
-        "holding": state.holding,
-        "pointing_at": state.pointing_at,
-        "task": None if task is None else {"kind": task.kind, "box_id": task.box_id},
+        "answered": len(state.answers),
+        "task": None
+        if task is None
+        else {"task_id": task.task_id, "kind": task.kind, "box_id": task.box_id},
+        "answers": [
+            {
+                "task_id": a.task_id,
+                "kind": a.kind,
+                "box_id": a.box_id,
+                "outcome": a.outcome,
+                "t_s": a.t_s,
+                "source": a.source,
+            }
+            for a in state.answers
+        ],
     }
 
 

@@ -27,7 +27,7 @@ class ReadInputs(CellBehaviour):
     keys = ("inbox", "resume")
 
     def update(self) -> Status:
-        texts = [(u.text, "speech") for u in self.cell.rig.operator.heard()]
+        texts = [(u.text, u.source) for u in self.cell.rig.operator.heard()]
         # The STOP button and typed text come from the kiosk (logged as /input).
         while not self.cell.inputs.empty():
             kind, text = self.cell.inputs.get_nowait()
@@ -46,6 +46,7 @@ class ReadInputs(CellBehaviour):
                     "kind": "heard",
                     "text": text,
                     "source": source,
+                    "act": None,
                     "latency_ms": None,
                     "stt_ms": None,
                     "llm_ms": None,
@@ -122,7 +123,7 @@ class SafeStop(CellBehaviour):
                 {"t_s": h.t_s, "kind": h.kind, "message": h.message, "state": "raised"},
             )
         why = "; ".join(h.message for h in active)
-        cell.say(f"Stopped: {why}. Say resume when it is safe.")
+        cell.say("stopped", why=why)
         self.bb.resume = False
 
     def update(self) -> Status:
@@ -132,11 +133,11 @@ class SafeStop(CellBehaviour):
         self.bb.resume = False
         left = self._clear_what_can_be_cleared()
         if left:
-            self.cell.say(f"I cannot resume yet: {left}.")
+            self.cell.say("cannot_resume", left=left)
             return Status.RUNNING
         self.cell.moved_boxes = []
         self.cell.monitor.clear()
-        self.cell.say("Resuming.")
+        self.cell.say("resuming")
         return Status.SUCCESS
 
     def _clear_what_can_be_cleared(self) -> str:

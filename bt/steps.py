@@ -22,6 +22,7 @@ from bt.cell import Cell
 from bt.mission import PerceptionRun, face_of, publish_perception
 from core.scene import Scene
 from hal.errors import HalError
+from hal.types import PersonTask
 from plan.schedule import side_by_side
 from plan.tasks import ExecPlan, Step
 from skills import BoxTarget, extract_skill, stabilise_skill
@@ -182,7 +183,7 @@ class StepBehaviour(CellBehaviour):
         self.cell.busy_boxes.discard(self.step.box)
         self.bb.scene = perception.scene
         if problem:
-            self.cell.say(f"The shelf is not as I planned ({problem}); I will plan again.")
+            self.cell.say("replan", problem=problem)
             self.bb.replan = True
             return self.fail(f"shelf changed: {problem}")
         return Status.SUCCESS
@@ -246,27 +247,28 @@ class RobotStep(StepBehaviour):
 
 
 class PersonStep(StepBehaviour):
-    """Ask the person to extract or hold a box, then follow their progress."""
+    """Ask the person to extract or hold a box, then wait for their answer.
+
+    RUNNING until the person answers the task (Done / Can't at the kiosk, or by
+    voice); SUCCESS on done, FAILURE on can't or when the task was taken back.
+    """
 
     def begin(self) -> None:
         op = self.cell.rig.operator
         at = face_of(self.board.scene, self.step.box)
-        verb = "hold" if self.step.action == "hold" else "take"
-        self.cell.say(f"Please {verb} box {self.step.box} now.")
-        self.n_done = len(op.state().done)
-        if self.step.action == "hold":
-            op.hold(self.step.box, at_m=at)
-        else:
-            op.extract(self.step.box, at_m=at)
+        kind = "hold" if self.step.action == "hold" else "extract"
+        self.cell.say("please_hold" if kind == "hold" else "please_take", box=self.step.box)
+        self.task = op.give(kind, self.step.box, at_m=at)
 
     def progress(self) -> tuple[Status, str | None]:
         st = self.cell.rig.operator.state()
-        if len(st.done) <= self.n_done and st.task is None:
-            # The task ended without being done: the person said they cannot.
-            return Status.FAILURE, f"the person could not {self.step.action} box {self.step.box}"
-        if len(st.done) <= self.n_done:
+        answer = st.answer_to(self.task.task_id)
+        if answer is None and st.task is not None and st.task.task_id == self.task.task_id:
             self.feedback_message = f"the person is on box {self.step.box}"
             return Status.RUNNING, None
+        if answer is None or answer.outcome != "done":
+            # Can't, or the task was taken back: the person did not do it.
+            return Status.FAILURE, f"the person could not {self.step.action} box {self.step.box}"
         _held(self.cell, self.board, "human", self.step)
         return Status.SUCCESS, None
 
@@ -297,33 +299,32 @@ class PersonPutsAway(CellBehaviour):
     keys = ("failure",)
 
     def initialise(self) -> None:
-        self.n_done: int | None = None
+        self.task: PersonTask | None = None
 
     def update(self) -> Status:
         op = self.cell.rig.operator
         st = op.state()
-        if self.n_done is None:
+        if self.task is None:
             if st.task is not None:
                 self.feedback_message = "waiting for the person to finish their task"
                 return Status.RUNNING
-            held = self.cell.person_holding
-            if held is None or st.holding is None:
-                self.cell.person_holding = None
+            held = self.cell.person_holding  # the tree's own record: asked to hold, done
+            if held is None:
                 return Status.SUCCESS
             box, at = held
-            self.cell.say(f"Please take box {box}, which you are holding, off the shelf now.")
-            self.n_done = len(st.done)
+            self.cell.say("put_away", box=box)
             try:
-                op.extract(box, at_m=at)
+                self.task = op.give("extract", box, at_m=at)
             except HalError as e:
                 return self.fail(f"the person could not take away box {box}: {e}")
             return Status.RUNNING
-        if len(st.done) > self.n_done:
+        answer = st.answer_to(self.task.task_id)
+        if answer is not None and answer.outcome == "done":
             assert self.cell.person_holding is not None
             self.cell.held_boxes.discard(self.cell.person_holding[0])
             self.cell.person_holding = None
             return Status.SUCCESS
-        if st.task is None:
+        if answer is not None or st.task is None or st.task.task_id != self.task.task_id:
             return self.fail("the person could not take away the box they hold")
         self.feedback_message = "the person takes away the box they hold"
         return Status.RUNNING

@@ -13,7 +13,14 @@ import abc
 
 from core.frames import Frame, Pose
 from hal.lifecycle import Device
-from hal.types import ArmState, OperatorState, SuctionState, Utterance
+from hal.types import (
+    ArmState,
+    OperatorState,
+    PersonTask,
+    RobotAct,
+    SuctionState,
+    Utterance,
+)
 
 
 class FaultLatch:
@@ -109,40 +116,38 @@ class RGBDCamera(Device, abc.ABC):
 
 
 class Operator(Device, abc.ABC):
-    """The person beside the robot, as the system can address them."""
+    """The person beside the robot, as a station can address and observe them.
+
+    Everything here is what a real station (kiosk, microphone, speaker) can do or
+    see: give the person a task and learn how it ended (Done / Can't at the kiosk, or
+    said), hear what they said or typed, tell them something (a structured robot act:
+    spoken and shown), highlight a box. What the person did to the shelf is for the
+    camera to see. One task is open at a time.
+    """
 
     name = "operator"
 
     @abc.abstractmethod
-    def state(self) -> OperatorState: ...
+    def state(self) -> OperatorState:
+        """The open task, every answer so far, and what was told (configured)."""
 
     @abc.abstractmethod
-    def extract(self, box_id: int, *, at_m: tuple[float, float, float] | None = None) -> None:
-        """Ask the person to take a box off the shelf.
+    def give(
+        self, kind: str, box_id: int, *, at_m: tuple[float, float, float] | None = None
+    ) -> PersonTask:
+        """Give the person a task (``extract`` or ``hold`` box ``box_id``) (active).
 
-        ``box_id`` is the system's id (what the kiosk shows); ``at_m`` the centre of
-        the box's front face as perceived, so the person can find the box meant.
+        Raises:
+            TaskRefused: a task is still open, or the station cannot give this one.
         """
 
     @abc.abstractmethod
-    def hold(self, box_id: int, *, at_m: tuple[float, float, float] | None = None) -> None:
-        """Ask the person to hold a box in place (``at_m`` as for :meth:`extract`)."""
+    def withdraw(self) -> PersonTask | None:
+        """Take back the open task (a stop): it ends without an answer (active)."""
 
     @abc.abstractmethod
-    def release_hold(self) -> None:
-        """Ask the person to let go of the box they hold."""
-
-    @abc.abstractmethod
-    def point_at(self, box_id: int | None) -> None:
-        """Point at a box (None: lower the arm)."""
-
-    @abc.abstractmethod
-    def say(self, text: str) -> None:
-        """The person says a sentence."""
-
-    @abc.abstractmethod
-    def tell(self, text: str) -> None:
-        """The robot says a sentence to the person (speech and the kiosk)."""
+    def tell(self, act: RobotAct) -> None:
+        """Say something to the person (speech and the kiosk) (active)."""
 
     @abc.abstractmethod
     def show(self, box_id: int | None, *, at_m: tuple[float, float, float] | None = None) -> None:
@@ -150,4 +155,24 @@ class Operator(Device, abc.ABC):
 
     @abc.abstractmethod
     def heard(self) -> list[Utterance]:
-        """Sentences said since the last call (drained)."""
+        """What the person said or typed since the last call (drained)."""
+
+
+class OperatorPanel(abc.ABC):
+    """The station's side of the person: what the kiosk's buttons and microphone feed in.
+
+    Implemented by the real station's person and by the simulated person in manual
+    mode (a person at the kiosk of the simulated cell). Thread-safe.
+    """
+
+    @abc.abstractmethod
+    def answer(self, task_id: int, outcome: str, *, source: str = "kiosk") -> PersonTask:
+        """The person ended task ``task_id``: ``done`` or ``cant``.
+
+        Raises:
+            TaskRefused: ``task_id`` is not the open task (it was answered or withdrawn).
+        """
+
+    @abc.abstractmethod
+    def hear(self, text: str, *, source: str = "speech") -> None:
+        """The person said (``speech``) or typed (``text``) this."""

@@ -23,6 +23,7 @@ depth is stored in millimetres, as the simulated camera measures it.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -35,7 +36,7 @@ from core.frames import Frame
 from hal.clock import Clock
 from hal.errors import NoFrameError, StaleFrameError, VacuumLost
 from hal.interfaces import FaultLatch, Operator, RGBDCamera, Suction
-from hal.types import OperatorState, OperatorTask, SuctionState, Utterance
+from hal.types import OperatorState, PersonTask, RobotAct, SuctionState, TaskAnswer, Utterance
 from logbook.errors import LogbookError
 from logbook.reader import LogReader
 from logbook.wellknown import decode_image
@@ -63,7 +64,7 @@ def decision(topic: str, p: dict[str, Any]) -> tuple[Any, ...] | None:
             tuple(p.get("support", ())),
         )
     if topic == "/dialogue" and p.get("kind") in ("said", "asked"):
-        return (topic, t, p.get("kind"), p.get("text"))
+        return (topic, t, p.get("kind"), p.get("act"), p.get("text"))
     if topic == "/work":
         return (topic, t, p.get("agent"), p.get("box"), p.get("action"), p.get("outcome"))
     if topic == "/faults":
@@ -231,7 +232,7 @@ class ReplaySuction(Suction):
 
 
 class ReplayOperator(Operator):
-    """The person as recorded: what they said and what they were doing."""
+    """The person as recorded: what they said, the open task and their answers."""
 
     def __init__(
         self, records: dict[float, dict[str, Any]], heard: list[tuple[float, str]], clock: Clock
@@ -240,6 +241,7 @@ class ReplayOperator(Operator):
         self.records = records
         self.clock = clock
         self._heard = list(heard)
+        self._ids = itertools.count(1)
         self.commands: list[tuple[float, str, Any]] = []
 
     def state(self) -> OperatorState:
@@ -248,37 +250,41 @@ class ReplayOperator(Operator):
             now = self.clock.now()
             r = _at(self.records, now) or {}
             task = r.get("task")
-            done = tuple(OperatorTask("?", -1, 0.0, 0.0) for _ in range(int(r.get("done", 0))))
-            return OperatorState(
-                t_s=now,
-                task=None if not task else OperatorTask(task["kind"], task["box_id"], 0.0, 0.0),
-                holding=r.get("holding"),
-                pointing_at=r.get("pointing_at"),
-                done=done,
+            answers = tuple(
+                TaskAnswer(
+                    int(a["task_id"]),
+                    str(a["kind"]),
+                    int(a["box_id"]),
+                    str(a["outcome"]),
+                    float(a["t_s"]),
+                    str(a.get("source", "kiosk")),
+                )
+                for a in r.get("answers", ())
             )
+            open_task = None
+            if task:
+                open_task = PersonTask(
+                    int(task.get("task_id", 0)), task["kind"], int(task["box_id"]), 0.0
+                )
+            return OperatorState(t_s=now, task=open_task, answers=answers)
 
     def _note(self, what: str, arg: Any) -> None:
         with self._lock:
             self._require_active(what)
             self.commands.append((self.clock.now(), what, arg))
 
-    def extract(self, box_id: int, *, at_m: tuple[float, float, float] | None = None) -> None:
-        self._note("extract", box_id)
+    def give(
+        self, kind: str, box_id: int, *, at_m: tuple[float, float, float] | None = None
+    ) -> PersonTask:
+        self._note(kind, box_id)
+        return PersonTask(next(self._ids), kind, box_id, self.clock.now(), at_m)
 
-    def hold(self, box_id: int, *, at_m: tuple[float, float, float] | None = None) -> None:
-        self._note("hold", box_id)
+    def withdraw(self) -> PersonTask | None:
+        self._note("withdraw", None)
+        return None
 
-    def release_hold(self) -> None:
-        self._note("release_hold", None)
-
-    def point_at(self, box_id: int | None) -> None:
-        self._note("point_at", box_id)
-
-    def say(self, text: str) -> None:
-        self._note("say", text)
-
-    def tell(self, text: str) -> None:
-        self._note("tell", text)
+    def tell(self, act: RobotAct) -> None:
+        self._note("tell", act)
 
     def show(self, box_id: int | None, *, at_m: tuple[float, float, float] | None = None) -> None:
         self._note("show", box_id)
@@ -289,4 +295,4 @@ class ReplayOperator(Operator):
             now = self.clock.now()
             due = [(t, s) for t, s in self._heard if t <= now + 1e-6]
             self._heard = self._heard[len(due) :]
-            return [Utterance(t, s) for t, s in due]
+            return [Utterance(t, s, "speech") for t, s in due]

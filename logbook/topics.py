@@ -159,6 +159,7 @@ class DialoguePayload(TypedDict):
     kind: Literal["heard", "asked", "said"]
     text: str
     source: Literal["text", "speech", "robot"]
+    act: str | None  # the robot act's kind (hal.types.ActKind); None for what was heard
     latency_ms: float | None
     stt_ms: float | None
     llm_ms: float | None
@@ -393,6 +394,7 @@ SCHEMAS: dict[str, tuple[str, Schema]] = {
             kind=_enum("heard", "asked", "said"),
             text=_STR,
             source=_enum("text", "speech", "robot"),
+            act=_null(_STR),
             latency_ms=_null(_NUM),
             stt_ms=_null(_NUM),
             llm_ms=_null(_NUM),

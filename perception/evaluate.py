@@ -24,6 +24,7 @@ from scipy.optimize import linear_sum_assignment
 from core.scene import Scene
 from hal.factory import DeviceSpec, RigConfig, create_rig
 from hal.sim.camera import ARM_SEGMENT, SimCamera
+from hal.sim.operator import SimOperator
 from perception.dataset import TRAIN_FIRST_SEED
 from perception.perceive import Perceiver, PerceptionConfig
 from perception.segment import Detection
@@ -180,8 +181,9 @@ def evaluate(  # noqa: PLR0915 - one measurement loop, read top to bottom
         with create_rig(RigConfig(camera=cam), scene=scene) as rig:
             assert rig.runtime is not None  # simulated devices always have one
             truth_scene = rig.runtime.world.to_scene()
-            camera = rig.camera
+            camera, person = rig.camera, rig.operator
             assert isinstance(camera, SimCamera)
+            assert isinstance(person, SimOperator)
             frame = rig.camera.read()
             truth = camera.truth().copy()
             gt_ids = [int(i) for i in np.unique(truth) if i > 0]
@@ -230,7 +232,7 @@ def evaluate(  # noqa: PLR0915 - one measurement loop, read top to bottom
             ids = truth_scene.ids()
             targets = rng.choice(ids, size=min(pointing_trials, len(ids)), replace=False)
             for target in targets:
-                rig.operator.point_at(int(target))
+                person.point_at(int(target))
                 frame2 = rig.camera.read()
                 visible = int((camera.truth() == ARM_SEGMENT).sum()) >= 200
                 trials_total += 1
@@ -255,7 +257,7 @@ def evaluate(  # noqa: PLR0915 - one measurement loop, read top to bottom
                         else:
                             outcome = "wrong_ambiguous" if r.ambiguous else "wrong"
                         acc.pointing[method].append(outcome)
-                rig.operator.point_at(None)
+                person.point_at(None)
         if progress is not None:
             progress(w + 1, worlds)
     out: dict[str, Any] = {

@@ -14,14 +14,21 @@ gesture to gesture (seeded). What the person says is queued for the system to he
 A :class:`PersonScript` makes the person act on their own (a scenario): say a
 request, point, answer what the robot asks after a reaction time, accept or
 refuse a proposed split of the work, or misbehave (take another box, never
-answer). The scripted person understands the robot's sentences by a few
-conventions (documented on :class:`PersonScript`), not by language understanding.
+answer). The scripted person reacts to the kind of each robot act
+(:class:`~hal.types.ActKind`), never to its words: rewording what the robot says
+changes nothing here.
+
+A task ends with an answer, as at the kiosk: the scripted person "presses Done"
+when the work is finished; in manual mode (a person at the kiosk of the simulated
+cell) the kiosk's buttons answer through :class:`~hal.interfaces.OperatorPanel`, and
+Done carries the work out in the world.
 """
 
 from __future__ import annotations
 
+import itertools
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import pybullet
@@ -29,9 +36,18 @@ import pybullet
 from core.contacts import supports_of
 from hal.errors import ConfigError, TaskRefused
 from hal.faults import FaultConfig
-from hal.interfaces import Operator
+from hal.interfaces import Operator, OperatorPanel
 from hal.sim.runtime import SimRuntime
-from hal.types import OperatorState, OperatorTask, Utterance
+from hal.types import (
+    ANSWERS,
+    TASK_KINDS,
+    ActKind,
+    OperatorState,
+    PersonTask,
+    RobotAct,
+    TaskAnswer,
+    Utterance,
+)
 
 SKIN_RGBA = (0.87, 0.67, 0.53, 1.0)
 SLEEVE_RGBA = (0.20, 0.35, 0.55, 1.0)
@@ -41,12 +57,12 @@ SLEEVE_RGBA = (0.20, 0.35, 0.55, 1.0)
 class PersonScript:
     """What the simulated person does unprompted, and how they answer.
 
-    The robot's sentences are read by convention: one that asks to ``point`` is
-    answered by pointing at ``target`` and saying ``pointing_reply``; any other
-    question about which box (``which`` / ``do you mean``) the same way; a
-    question ending in ``OK?`` while a box is highlighted (``show``) with "yes" when
-    it is ``target`` and "no" otherwise; any other proposal ending in ``OK?`` with
-    ``accept`` ("yes", "no" or "silent").
+    Reactions by act kind: a point request or a which-box question is answered by
+    pointing at ``target`` and saying ``pointing_reply``; a box confirmation
+    (``confirm_box``, the box highlighted with ``show``) with "yes" when it is
+    ``target`` and "no" otherwise; a proposal of the work's split with ``accept``
+    ("yes", "no" or "silent"); a resume prompt by saying "resume" after
+    ``resume_after_s``; anything else lowers a pointing arm.
 
     Attributes:
         request: what the person says at ``request_at_s`` ("" for nothing).
@@ -100,7 +116,7 @@ class SimOperatorConfig:
     seed: int = 0
     #: How far (m) from the system's ``at_m`` the person looks for the box meant.
     find_radius_m: float = 0.15
-    #: A person at a kiosk: a task ends when they say so (``confirm`` / ``refuse``),
+    #: A person at a kiosk: a task ends when they answer it (Done / Can't, ``answer``),
     #: not by the timers above.
     manual: bool = False
     script: PersonScript | None = None
@@ -123,7 +139,7 @@ class SimOperatorConfig:
             raise ConfigError(f"aim_spread must be in [0, 0.5), got {self.aim_spread!r}")
 
 
-class SimOperator(Operator):
+class SimOperator(Operator, OperatorPanel):
     """The person, on the simulated cell."""
 
     needs = ("runtime",)
@@ -133,8 +149,12 @@ class SimOperator(Operator):
         super().__init__(config.faults)
         self.config = config
         self.runtime = runtime
-        self._task: OperatorTask | None = None
-        self._done: list[OperatorTask] = []
+        self._task: PersonTask | None = None
+        #: When the open task's work is finished (timers), and the box actually handled.
+        self._task_done_s = 0.0
+        self._world_box: int | None = None
+        self._answers: list[TaskAnswer] = []
+        self._ids = itertools.count(1)
         self._holding: int | None = None
         self._hold_constraint: int | None = None
         self._pointing: int | None = None
@@ -142,14 +162,12 @@ class SimOperator(Operator):
         self._rng = np.random.default_rng(config.seed)
         self._gesture: tuple[np.ndarray, np.ndarray] | None = None
         self._heard: list[Utterance] = []
-        self._told: list[Utterance] = []
+        self._told: list[RobotAct] = []
         #: (time, action) the scripted person will do, earliest first.
         self._agenda: list[tuple[float, str]] = []
         self._misbehaved = False
         #: The ground-truth box the robot highlights (-1: none there), or None.
         self._shown: int | None = None
-        #: Tasks the person said they cannot do (manual mode), oldest first.
-        self._refused: list[OperatorTask] = []
         script = config.script
         if script is not None and script.request:
             self._agenda.append((script.request_at_s, "request"))
@@ -165,7 +183,7 @@ class SimOperator(Operator):
             self._let_go()
             self._lower_arm()
 
-    # --- API -------------------------------------------------------------------
+    # --- API ---------------------------------------------------------------------
     def state(self) -> OperatorState:
         with self._lock:
             self._require_configured("state")
@@ -173,17 +191,27 @@ class SimOperator(Operator):
             return OperatorState(
                 t_s=self.runtime.clock.now(),
                 task=self._task,
-                holding=self._holding,
-                pointing_at=self._pointing,
-                done=tuple(self._done),
+                answers=tuple(self._answers),
                 told=tuple(self._told),
             )
 
-    def extract(self, box_id: int, *, at_m: tuple[float, float, float] | None = None) -> None:
-        self._start("extract", box_id, self.config.extract_s, at_m)
+    def give(
+        self, kind: str, box_id: int, *, at_m: tuple[float, float, float] | None = None
+    ) -> PersonTask:
+        if kind not in TASK_KINDS:
+            raise TaskRefused(f"operator: cannot {kind} (tasks: {', '.join(TASK_KINDS)})")
+        duration_s = self.config.extract_s if kind == "extract" else self.config.hold_s
+        return self._start(kind, box_id, duration_s, at_m)
 
-    def hold(self, box_id: int, *, at_m: tuple[float, float, float] | None = None) -> None:
-        self._start("hold", box_id, self.config.hold_s, at_m)
+    def withdraw(self) -> PersonTask | None:
+        """The system takes back the open task (a stop): it ends unfinished, unanswered.
+
+        A hold already taken stays held.
+        """
+        with self._lock:
+            self._require_active("withdraw")
+            task, self._task = self._task, None
+            return task
 
     def show(self, box_id: int | None, *, at_m: tuple[float, float, float] | None = None) -> None:
         with self._lock:
@@ -198,21 +226,55 @@ class SimOperator(Operator):
                 except TaskRefused:
                     self._shown = -1  # shown where no box is: not the one meant
 
-    def tell(self, text: str) -> None:
+    def tell(self, act: RobotAct) -> None:
         with self._lock:
             self._require_active("tell")
             now = self.runtime.clock.now()
-            self._told.append(Utterance(now, text))
-            self._react(text, now)
+            self._told.append(replace(act, t_s=now))
+            self._react(act.kind, now)
 
-    def release_hold(self) -> None:
+    def heard(self) -> list[Utterance]:
         with self._lock:
-            self._require_active("release_hold")
+            self._require_configured("heard")
+            out, self._heard = self._heard, []
+            return out
+
+    # --- the kiosk's side (manual mode) -------------------------------------------------
+    def answer(self, task_id: int, outcome: str, *, source: str = "kiosk") -> PersonTask:
+        """The person at the kiosk ends the open task; Done carries the work out now.
+
+        Raises:
+            TaskRefused: not in manual mode, or ``task_id`` is not the open task.
+        """
+        with self._lock:
+            self._require_active("answer")
+            if not self.config.manual:
+                raise TaskRefused("operator: the scripted person answers by itself")
+            if outcome not in ANSWERS:
+                raise TaskRefused(f"operator: answer {outcome!r} is not done or cant")
             self.runtime.sync()
+            task = self._task
+            if task is None or task.task_id != task_id:
+                raise TaskRefused(f"operator: task {task_id} is not the open task")
             with self.runtime.lock:
-                self._let_go()
+                if outcome == "done":
+                    self._complete(task, source)
+                else:
+                    self._end(task, "cant", source)
+            return task
+
+    def hear(self, text: str, *, source: str = "speech") -> None:
+        with self._lock:
+            self._require_active("hear")
+            self._heard.append(Utterance(self.runtime.clock.now(), text, source))
+
+    # --- the simulated person's own acts (simulation and tests only) ---------------------
+    def say(self, text: str) -> None:
+        """The person says a sentence (it is heard as speech)."""
+        self.hear(text, source="speech")
 
     def point_at(self, box_id: int | None) -> None:
+        """Point at a ground-truth box (None: lower the arm)."""
         with self._lock:
             self._require_active("point_at")
             self.runtime.sync()
@@ -220,6 +282,24 @@ class SimOperator(Operator):
                 self._lower_arm()
                 if box_id is not None:
                     self._raise_arm(box_id)
+
+    def release_hold(self) -> None:
+        """Let go of the box held."""
+        with self._lock:
+            self._require_active("release_hold")
+            self.runtime.sync()
+            with self.runtime.lock:
+                self._let_go()
+
+    @property
+    def holding(self) -> int | None:
+        """The ground-truth box the person's hand pins, if any."""
+        return self._holding
+
+    @property
+    def pointing_at(self) -> int | None:
+        """The ground-truth box the person points at, if any."""
+        return self._pointing
 
     @property
     def gesture_m(self) -> tuple[tuple[float, float, float], tuple[float, float, float]] | None:
@@ -229,66 +309,6 @@ class SimOperator(Operator):
         tip, shoulder = (tuple(float(v) for v in p) for p in self._gesture)
         return (tip[0], tip[1], tip[2]), (shoulder[0], shoulder[1], shoulder[2])
 
-    def say(self, text: str) -> None:
-        with self._lock:
-            self._require_active("say")
-            self._heard.append(Utterance(self.runtime.clock.now(), text))
-
-    def heard(self) -> list[Utterance]:
-        with self._lock:
-            self._require_configured("heard")
-            out, self._heard = self._heard, []
-            return out
-
-    # --- manual mode (a person at the kiosk) ----------------------------------------
-    def confirm(self) -> OperatorTask:
-        """The person says the current task is done (manual mode): it completes now.
-
-        Raises:
-            TaskRefused: no task is given, or the person is not in manual mode.
-        """
-        with self._lock:
-            self._require_active("confirm")
-            self.runtime.sync()
-            task = self._manual_task("confirm")
-            with self.runtime.lock:
-                self._complete(task)
-            return task
-
-    def refuse(self) -> OperatorTask:
-        """The person says they cannot do the current task: it ends unfinished.
-
-        The task is not counted as done; it is kept in :meth:`refused`.
-        """
-        with self._lock:
-            self._require_active("refuse")
-            task = self._manual_task("refuse")
-            self._refused.append(task)
-            self._task = None
-            return task
-
-    def withdraw(self) -> OperatorTask | None:
-        """The system takes back the current task (a stop): it ends unfinished, unrecorded.
-
-        A hold already taken stays held (letting go is :meth:`release_hold`).
-        """
-        with self._lock:
-            self._require_active("withdraw")
-            task, self._task = self._task, None
-            return task
-
-    def refused(self) -> tuple[OperatorTask, ...]:
-        """Tasks the person refused (manual mode), oldest first."""
-        with self._lock:
-            return tuple(self._refused)
-
-    def _manual_task(self, what: str) -> OperatorTask:
-        if not self.config.manual:
-            raise TaskRefused(f"operator: {what} needs manual mode")
-        if self._task is None:
-            raise TaskRefused(f"operator: no task to {what}")
-        return self._task
-
     # --- internals ---------------------------------------------------------------
     def _start(
         self,
@@ -296,9 +316,9 @@ class SimOperator(Operator):
         box_id: int,
         duration_s: float,
         at_m: tuple[float, float, float] | None,
-    ) -> None:
+    ) -> PersonTask:
         with self._lock:
-            self._require_active(kind)
+            self._require_active("give")
             self.runtime.sync()
             if self._task is not None:
                 raise TaskRefused(
@@ -312,7 +332,9 @@ class SimOperator(Operator):
                 if kind == "extract" and script is not None and script.wrong_box:
                     world_box = self._misbehave(world_box)
             now = self.runtime.clock.now()
-            self._task = OperatorTask(kind, box_id, now, now + duration_s, world_box)
+            self._task = PersonTask(next(self._ids), kind, box_id, now, at_m)
+            self._task_done_s, self._world_box = now + duration_s, world_box
+            return self._task
 
     def _find(self, box_id: int, at_m: tuple[float, float, float] | None) -> int:
         """The ground-truth box meant: nearest front face to ``at_m``, else the same id."""
@@ -359,13 +381,14 @@ class SimOperator(Operator):
             _, action = self._agenda.pop(0)
             self._act(action, t)
         task = self._task
-        if task is None or t < task.done_s or self.config.manual:
+        if task is None or t < self._task_done_s or self.config.manual:
             return
         self._complete(task)
 
-    def _complete(self, task: OperatorTask) -> None:
+    def _complete(self, task: PersonTask, source: str = "kiosk") -> None:
+        """The work of ``task`` is done in the world; the person presses Done."""
         world = self.runtime.world
-        box = task.box_id if task.world_box is None else task.world_box
+        box = task.box_id if self._world_box is None else self._world_box
         if box in world.box_ids():
             if task.kind == "extract":
                 if self._holding == box:
@@ -373,27 +396,30 @@ class SimOperator(Operator):
                 self.runtime.take_away(box, "person")
             else:
                 self._pin(box)
-        self._done.append(task)
-        self._task = None
+        self._end(task, "done", source)
+
+    def _end(self, task: PersonTask, outcome: str, source: str = "kiosk") -> None:
+        now = self.runtime.clock.now()
+        self._answers.append(TaskAnswer(task.task_id, task.kind, task.box_id, outcome, now, source))
+        self._task, self._world_box = None, None
 
     # --- the scripted person ---------------------------------------------------
-    def _react(self, text: str, now: float) -> None:
+    def _react(self, kind: ActKind, now: float) -> None:
         script = self.config.script
         if script is None:
             return
-        low = text.lower()
-        if "say resume" in low:
+        if kind is ActKind.RESUME_PROMPT:
             if script.resume_after_s is not None:
                 self._agenda.append((now + script.resume_after_s, "say:resume"))
                 self._agenda.sort(key=lambda a: a[0])
             return
-        if low.rstrip().endswith("ok?") and self._shown is not None:
-            meant = self._shown == script.target  # "is this the box you mean?"
+        if kind is ActKind.CONFIRM_BOX:
+            meant = self._shown is not None and self._shown == script.target
             self._shown = None
             action = "" if script.answer == "silent" else f"say:{'yes' if meant else 'no'}"
-        elif "point" in low or "which" in low or "do you mean" in low:
+        elif kind in (ActKind.POINT_REQUEST, ActKind.QUESTION):
             action = "point" if script.answer == "point" else ""
-        elif low.rstrip().endswith("ok?"):
+        elif kind is ActKind.PROPOSAL:
             action = "" if script.accept == "silent" else f"say:{script.accept}"
         else:
             action = "lower" if self._pointing is not None else ""
@@ -407,14 +433,14 @@ class SimOperator(Operator):
         if action == "request":
             if script.point_at_request and script.target is not None:
                 self._point(script.target)
-            self._heard.append(Utterance(t, script.request))
+            self._heard.append(Utterance(t, script.request, "speech"))
         elif action == "point" and script.target is not None:
             self._point(script.target)
-            self._heard.append(Utterance(t, script.pointing_reply))
+            self._heard.append(Utterance(t, script.pointing_reply, "speech"))
         elif action == "lower":
             self._lower_arm()
         elif action.startswith("say:"):
-            self._heard.append(Utterance(t, action[4:]))
+            self._heard.append(Utterance(t, action[4:], "speech"))
 
     def _point(self, world_box: int) -> None:
         self._lower_arm()

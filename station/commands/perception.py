@@ -86,6 +86,7 @@ def run_train(args: argparse.Namespace) -> dict[str, Any]:
 
 def run_perceive(args: argparse.Namespace) -> dict[str, Any]:
     from hal.factory import RigConfig, create_rig
+    from hal.sim.operator import SimOperator
     from perception.perceive import Perceiver, PerceptionConfig
     from perception.pointing import PointingConfig
     from perception.segment import SegmenterConfig
@@ -105,7 +106,9 @@ def run_perceive(args: argparse.Namespace) -> dict[str, Any]:
             # As the cell does: a look at the shelf first, then at the person pointing,
             # so that boxes the arm hides are kept from the first look.
             previous = perceiver.perceive(rig.camera.read()).scene
-            rig.operator.point_at(args.point_at)
+            person = rig.operator
+            assert isinstance(person, SimOperator)  # the simulated person points
+            person.point_at(args.point_at)
         frame = rig.camera.read()
         result = perceiver.perceive(frame, previous)
         t0 = time.perf_counter()

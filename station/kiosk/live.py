@@ -39,8 +39,8 @@ from core.scene import Scene
 from hal.clock import RealClock
 from hal.errors import TaskRefused
 from hal.factory import DeviceSpec, Rig, RigConfig, create_rig
-from hal.sim.operator import SimOperator
-from hal.types import OperatorTask
+from hal.interfaces import OperatorPanel
+from hal.types import PersonTask, TaskAnswer
 from logbook.recorder import Recorder, RecorderConfig
 from perception.geometry import project
 from perception.perceive import Perceiver
@@ -216,13 +216,13 @@ class LiveStation:
         scene: Scene | None = self._bb.scene
         tip = tree.root.tip()
         arm = cell.rig.arm.state()
-        refused = op.refused() if isinstance(op, SimOperator) else ()
+        refused = tuple(a for a in st.answers if a.outcome == "cant")
         task = None
         if st.task is not None:
             task = {
                 "kind": st.task.kind,
                 "box": st.task.box_id,
-                "since_s": round(st.task.start_s, 2),
+                "since_s": round(st.task.given_s, 2),
             }
         with self._lock:
             s = self._snap
@@ -234,7 +234,8 @@ class LiveStation:
             s.tcp_m = arm.tcp.position_m
             s.dialogue = (s.dialogue + new)[-MAX_DIALOGUE:]
             s.task = task
-            s.person_steps = _person_steps(plan, st.done, st.task, refused)
+            done = tuple(a for a in st.answers if a.outcome == "done")
+            s.person_steps = _person_steps(plan, done, st.task, refused)
             s.plan = None if plan is None else plan.to_json()
             s.scene, s.point, s.frame = scene, self._bb.point, cell.stream.latest
             s.refused = len(refused)
@@ -257,7 +258,7 @@ class LiveStation:
 
     def speak(self, text: str) -> None:
         """What the microphone heard: the person said it (source "speech" in the log)."""
-        self.cell.rig.operator.say(text)
+        self._panel().hear(text, source="speech")
 
     def stop(self) -> None:
         """Stop the arm now (the HAL's stop), latch the e-stop in the tree, withdraw the
@@ -270,22 +271,29 @@ class LiveStation:
         # Everybody stops: the person's unfinished task is taken back (the tree asks
         # again after the resume; its interrupted PersonStep cannot withdraw it).
         op = cell.rig.operator
-        if isinstance(op, SimOperator) and op.config.manual:
+        if isinstance(op, OperatorPanel):
             op.withdraw()
 
     def resume(self) -> None:
         self.cell.press_resume()
 
-    def task_done(self, box: int | None = None, kind: str | None = None) -> OperatorTask:
+    def task_done(self, box: int | None = None, kind: str | None = None) -> PersonTask:
         return self._person(box, kind, done=True)
 
-    def task_cant(self, box: int | None = None, kind: str | None = None) -> OperatorTask:
+    def task_cant(self, box: int | None = None, kind: str | None = None) -> PersonTask:
         return self._person(box, kind, done=False)
 
-    def _person(self, box: int | None, kind: str | None, *, done: bool) -> OperatorTask:
+    def _panel(self) -> OperatorPanel:
         op = self.cell.rig.operator
-        if not isinstance(op, SimOperator):
-            raise StationError("the person's buttons need the simulated person")
+        if not isinstance(op, OperatorPanel):
+            raise StationError(
+                f"the person ({type(op).__name__}) takes no input from the kiosk: "
+                "configure the station's person or the manual simulated person"
+            )
+        return op
+
+    def _person(self, box: int | None, kind: str | None, *, done: bool) -> PersonTask:
+        panel, op = self._panel(), self.cell.rig.operator
         current = op.state().task
         if current is None:
             raise TaskRefused("there is no task for you right now")
@@ -293,7 +301,7 @@ class LiveStation:
             raise TaskRefused(f"your task is box {current.box_id}, not box {box}")
         if kind is not None and current.kind != kind:
             raise TaskRefused(f"your task is to {current.kind} box {current.box_id}, not {kind} it")
-        return op.confirm() if done else op.refuse()
+        return panel.answer(current.task_id, "done" if done else "cant")
 
     # --- what the page shows -------------------------------------------------------------
     def snapshot(self) -> Snapshot:
@@ -315,9 +323,9 @@ class LiveStation:
 
 def _person_steps(
     plan: ExecPlan | None,
-    done: tuple[OperatorTask, ...],
-    current: OperatorTask | None,
-    refused: tuple[OperatorTask, ...],
+    done: tuple[TaskAnswer, ...],
+    current: PersonTask | None,
+    refused: tuple[TaskAnswer, ...],
 ) -> list[dict[str, Any]]:
     if plan is None:
         return []

@@ -17,6 +17,8 @@ from bt.safety import HazardLatched, ReadInputs, SafeStop, guard
 from bt.steps import PersonPutsAway
 from core.scene import Box, Scene
 from hal.factory import RigConfig, create_rig
+from hal.sim.operator import SimOperator
+from hal.types import ActKind
 from perception.perceive import Perceiver
 from plan.tasks import ExecPlan, Step
 from sim.generator import generate_scene
@@ -62,9 +64,9 @@ def test_guard_interrupts_the_mission_while_a_hazard_is_latched(cell: Cell) -> N
     tree.tick()  # the stop branch ends
     tree.tick()
     assert mission.status is Status.RUNNING
-    told = [u.text for u in cell.rig.operator.state().told]
-    assert any(t.startswith("Stopped: stop requested") for t in told)
-    assert "Resuming." in told
+    told = cell.rig.operator.state().told
+    assert any(a.kind is ActKind.RESUME_PROMPT and "stop requested" in a.text for a in told)
+    assert told[-1].kind is ActKind.ACK
 
 
 def test_replan_loop_retries_only_when_the_shelf_changed(cell: Cell) -> None:
@@ -122,7 +124,7 @@ def test_a_share_accepted_before_a_replan_is_not_asked_again(cell: Cell) -> None
     new_share = Allocate("allocate new", cell)
     py_trees.trees.BehaviourTree(new_share).tick()
     assert new_share.status is Status.RUNNING
-    asked = [u.text for u in cell.rig.operator.state().told if u.text.endswith("OK?")]
+    asked = [a for a in cell.rig.operator.state().told if a.kind is ActKind.PROPOSAL]
     assert len(asked) == 2
 
 
@@ -131,20 +133,21 @@ def test_after_a_failed_plan_the_person_takes_away_the_box_they_still_hold(cell:
     assert scene is not None
     top = max(scene.boxes, key=lambda b: b.top_z)
     op = cell.rig.operator
-    op.hold(top.id, at_m=face_of(scene, top.id))
+    assert isinstance(op, SimOperator)
+    op.give("hold", top.id, at_m=face_of(scene, top.id))
     runner = Runner(cell, py_trees.trees.BehaviourTree(_queue(Status.SUCCESS)))
-    runner.run(lambda: op.state().holding is not None and op.state().task is None, max_s=10)
-    assert op.state().holding is not None
+    runner.run(lambda: op.holding is not None and op.state().task is None, max_s=10)
+    assert op.holding is not None
     cell.person_holding = (top.id, face_of(scene, top.id))
     put_away = PersonPutsAway("put away", cell)
     runner = Runner(cell, py_trees.trees.BehaviourTree(put_away))
     runner.run(lambda: put_away.status is not Status.RUNNING and runner.stats.ticks > 0, max_s=20)
     assert put_away.status is Status.SUCCESS
-    assert op.state().holding is None
-    assert top.id not in cell.rig.runtime.world.box_ids()  # type: ignore[union-attr]
+    assert op.holding is None
+    assert top.id not in cell.rig.runtime.world.box_ids()
     assert cell.person_holding is None
-    told = [u.text for u in op.state().told]
-    assert any("which you are holding" in t for t in told)
+    told = op.state().told
+    assert any(a.kind is ActKind.INSTRUCTION and a.box_id == top.id for a in told)
 
 
 @pytest.mark.parametrize("name", ["extract", "clear", "assist"])

@@ -1,10 +1,13 @@
 """HAL contract suites: what every backend of a device must do, simulated or real.
 
 A backend's test module subclasses the suite for its device and implements
-``make(**config_overrides)`` (a new, unconfigured device with those config
-fields, ``faults`` included), ``advance(seconds)`` (let device time pass: a
-SimClock step for simulators, a real wait for drivers with fake peers), and the
-``read``/``command`` hooks the generic tests use. Every backend runs these.
+``make(fault=None)``: a new, unconfigured device, healthy or set up to show one of
+the faults in :data:`FAULTS` (a simulator sets its fault knobs; a real driver tells
+its fake peer to misbehave); ``advance(seconds)`` (let device time pass: a SimClock
+step for simulators, a real wait for drivers with fake peers); and the
+``read``/``command`` hooks the generic tests use. The suites ask for nothing a real
+backend cannot show. Every backend runs them; the simulator's own knobs have their
+own tests (tests/hal/test_sim_devices.py).
 """
 
 from __future__ import annotations
@@ -17,7 +20,6 @@ from hal.errors import (
     CommsLost,
     DeviceError,
     DeviceTimeout,
-    FrameDropped,
     LifecycleError,
     NotActiveError,
     NotConfiguredError,
@@ -26,9 +28,20 @@ from hal.errors import (
     TaskRefused,
     VacuumLost,
 )
-from hal.faults import FaultConfig
 from hal.interfaces import Arm, Operator, RGBDCamera, Suction
 from hal.lifecycle import Device, State
+from hal.types import ActKind, PersonTask, RobotAct
+
+#: The faults a backend must be able to show for the contract, by name.
+FAULTS = {
+    "configure_fails_once": "the first configure() fails (the peer is not there); then it works",
+    "activate_fails_once": "the first activate() fails; then it works",
+    "read_times_out_once": "the first read times out (DeviceTimeout); the next answers",
+    "comms_lost_after_2_calls": "after two reads or commands the link drops until reconfigured",
+    "stream_freezes_after_1_frame": "camera: after the first frame no new frame comes",
+    "protective_stop_after_1_motion": "arm: the second motion ends in a protective stop",
+    "vacuum_lost_after_0.5_s": "suction: a gripped box is lost half a second later",
+}
 
 
 def lifecycle(dev: Device) -> State:
@@ -42,8 +55,8 @@ class DeviceContract:
     read_method = "state"
     command_method = ""
 
-    def make(self, **overrides: Any) -> Any:
-        """A new, unconfigured device of this backend with these config fields."""
+    def make(self, fault: str | None = None) -> Any:
+        """A new, unconfigured device of this backend, healthy or showing ``fault``."""
         raise NotImplementedError
 
     def advance(self, seconds: float) -> None:
@@ -118,7 +131,7 @@ class DeviceContract:
 
     # --- generic faults ----------------------------------------------------
     def test_failed_configure_leaves_device_reusable(self) -> None:
-        dev = self.make(faults=FaultConfig(fail_on={"configure": 1}))
+        dev = self.make("configure_fails_once")
         with pytest.raises(DeviceError):
             dev.configure()
         assert lifecycle(dev) is State.UNCONFIGURED
@@ -128,7 +141,7 @@ class DeviceContract:
         dev.shutdown()
 
     def test_fail_on_activate_keeps_device_inactive(self) -> None:
-        dev = self.make(faults=FaultConfig(fail_on={"activate": 1}))
+        dev = self.make("activate_fails_once")
         dev.configure()
         with pytest.raises(DeviceError):
             dev.activate()
@@ -137,7 +150,7 @@ class DeviceContract:
         dev.shutdown()
 
     def test_read_timeout_raises_device_timeout(self) -> None:
-        dev = self.make(faults=FaultConfig(timeout_on={self.read_method: 1}))
+        dev = self.make("read_times_out_once")
         with dev:
             with pytest.raises(DeviceTimeout) as info:
                 self.read(dev)
@@ -145,7 +158,7 @@ class DeviceContract:
             self.read(dev)  # the next read answers
 
     def test_comms_loss_persists_until_reconfigured(self) -> None:
-        dev = self.make(faults=FaultConfig(comms_lost_after_calls=2))
+        dev = self.make("comms_lost_after_2_calls")
         dev.configure()
         dev.activate()
         self.read(dev)
@@ -190,20 +203,13 @@ class CameraContract(DeviceContract):
             assert a.T_shelf_cam.shape == (4, 4)
 
     def test_read_latest_raises_when_the_stream_freezes(self) -> None:
-        with self.make(freeze_after_frames=1) as cam:
+        with self.make("stream_freezes_after_1_frame") as cam:
             first = cam.read_latest(max_age_s=0.5)
             self.advance(0.2)
             assert cam.read_latest(max_age_s=0.5).seq == first.seq
             self.advance(0.5)
             with pytest.raises(StaleFrameError):
                 cam.read_latest(max_age_s=0.5)
-
-    def test_dropped_frames_raise_frame_dropped(self) -> None:
-        with self.make(drop_every_n=2) as cam:
-            cam.read()
-            with pytest.raises(FrameDropped):
-                cam.read()
-            cam.read()
 
 
 class ArmContract(DeviceContract):
@@ -246,7 +252,7 @@ class ArmContract(DeviceContract):
             arm.stop()  # never raises for state
 
     def test_protective_stop_latches_until_reset(self) -> None:
-        with self.make(protective_stop_after_motions=1) as arm:
+        with self.make("protective_stop_after_1_motion") as arm:
             assert isinstance(arm, Arm)
             self.command(arm)
             self.wait_idle(arm)
@@ -273,7 +279,7 @@ class SuctionContract(DeviceContract):
         raise NotImplementedError
 
     def test_vacuum_loss_drops_the_box_and_latches(self) -> None:
-        with self.make(vacuum_loss_after_s=0.5) as suction:
+        with self.make("vacuum_lost_after_0.5_s") as suction:
             assert isinstance(suction, Suction)
             self.grip_a_box(suction)
             assert suction.state().holding
@@ -291,22 +297,71 @@ class SuctionContract(DeviceContract):
 
 
 class OperatorContract(DeviceContract):
-    command_method = "say"
+    """The person as a station sees them: tasks and answers, what was heard, what was told.
+
+    Beside ``make`` the backend implements ``person_says`` (the person speaks: a
+    scripted line, or the station's microphone) and ``person_answers`` (Done / Can't).
+    """
+
+    command_method = "tell"
 
     def command(self, dev: Any) -> object:
-        dev.say("box three please")
+        dev.tell(RobotAct(ActKind.REPORT, "Box 3 is off the shelf."))
         return None
+
+    def person_says(self, op: Operator, text: str) -> None:
+        raise NotImplementedError
+
+    def person_answers(self, op: Operator, task: PersonTask, outcome: str) -> None:
+        raise NotImplementedError
+
+    def a_box(self) -> int:
+        """A box the person can be asked about."""
+        return 2
 
     def test_what_the_person_says_is_heard_once(self) -> None:
         with self.make() as op:
             assert isinstance(op, Operator)
-            op.say("take the blue box")
+            self.person_says(op, "take the blue box")
             heard = op.heard()
             assert [u.text for u in heard] == ["take the blue box"]
             assert op.heard() == []
 
-    def test_tasks_on_missing_boxes_are_refused(self) -> None:
+    def test_a_task_is_open_until_the_person_answers_it(self) -> None:
+        with self.make() as op:
+            assert isinstance(op, Operator)
+            task = op.give("extract", self.a_box())
+            assert op.state().task == task
+            assert op.state().answer_to(task.task_id) is None
+            with pytest.raises(TaskRefused):
+                op.give("hold", self.a_box())  # one task at a time
+            self.person_answers(op, task, "cant")
+            st = op.state()
+            assert st.task is None
+            answer = st.answer_to(task.task_id)
+            assert answer is not None
+            assert (answer.kind, answer.box_id, answer.outcome) == ("extract", self.a_box(), "cant")
+
+    def test_a_withdrawn_task_ends_without_an_answer(self) -> None:
+        with self.make() as op:
+            assert isinstance(op, Operator)
+            task = op.give("hold", self.a_box())
+            assert op.withdraw() == task
+            assert op.state().task is None
+            assert op.state().answers == ()
+            assert op.withdraw() is None
+
+    def test_what_the_robot_tells_is_kept_with_its_kind(self) -> None:
+        with self.make() as op:
+            assert isinstance(op, Operator)
+            op.tell(RobotAct(ActKind.INSTRUCTION, "Please take box 2 now.", box_id=2))
+            op.show(2)
+            op.show(None)
+            told = op.state().told
+            assert [(a.kind, a.box_id) for a in told] == [(ActKind.INSTRUCTION, 2)]
+
+    def test_tasks_of_unknown_kinds_are_refused(self) -> None:
         with self.make() as op:
             assert isinstance(op, Operator)
             with pytest.raises(TaskRefused):
-                op.extract(999)
+                op.give("juggle", self.a_box())

@@ -9,6 +9,8 @@ import pytest
 
 from core.frames import Pose
 from hal.clock import SimClock
+from hal.faults import FaultConfig
+from hal.interfaces import Operator
 from hal.lifecycle import Device
 from hal.sim.arm import SimArm, SimArmConfig
 from hal.sim.camera import SimCamera, SimCameraConfig
@@ -16,10 +18,23 @@ from hal.sim.kinematics import TOOL_INTO_SHELF
 from hal.sim.operator import SimOperator, SimOperatorConfig
 from hal.sim.runtime import SimRuntime
 from hal.sim.suction import SimSuction, SimSuctionConfig
+from hal.types import PersonTask
 from tests.hal.contract import ArmContract, CameraContract, OperatorContract, SuctionContract
+
+#: How the simulated devices show each contract fault: their config knobs.
+KNOBS: dict[str, dict[str, Any]] = {
+    "configure_fails_once": {"faults": FaultConfig(fail_on={"configure": 1})},
+    "activate_fails_once": {"faults": FaultConfig(fail_on={"activate": 1})},
+    "comms_lost_after_2_calls": {"faults": FaultConfig(comms_lost_after_calls=2)},
+    "stream_freezes_after_1_frame": {"freeze_after_frames": 1},
+    "protective_stop_after_1_motion": {"protective_stop_after_motions": 1},
+    "vacuum_lost_after_0.5_s": {"vacuum_loss_after_s": 0.5},
+}
 
 
 class _Sim:
+    read_method: str  # the contract's
+
     @pytest.fixture(autouse=True)
     def _cell(self, runtime: SimRuntime, clock: SimClock) -> None:
         self.runtime = runtime
@@ -28,23 +43,30 @@ class _Sim:
     def advance(self, seconds: float) -> None:
         self.clock.advance(seconds)
 
+    def knobs(self, fault: str | None) -> dict[str, Any]:
+        if fault is None:
+            return {}
+        if fault == "read_times_out_once":
+            return {"faults": FaultConfig(timeout_on={self.read_method: 1})}
+        return KNOBS[fault]
+
 
 class TestSimCamera(_Sim, CameraContract):
-    def make(self, **overrides: Any) -> Device:
-        return SimCamera(SimCameraConfig(**overrides), self.runtime)
+    def make(self, fault: str | None = None) -> Device:
+        return SimCamera(SimCameraConfig(**self.knobs(fault)), self.runtime)
 
 
 class TestSimArm(_Sim, ArmContract):
-    def make(self, **overrides: Any) -> Device:
-        return SimArm(SimArmConfig(**overrides), self.runtime)
+    def make(self, fault: str | None = None) -> Device:
+        return SimArm(SimArmConfig(**self.knobs(fault)), self.runtime)
 
 
 class TestSimSuction(_Sim, SuctionContract):
-    def make(self, **overrides: Any) -> Device:
+    def make(self, fault: str | None = None) -> Device:
         self.arm = SimArm(SimArmConfig(), self.runtime)
         self.arm.configure()
         self.arm.activate()
-        return SimSuction(SimSuctionConfig(**overrides), self.runtime, self.arm)
+        return SimSuction(SimSuctionConfig(**self.knobs(fault)), self.runtime, self.arm)
 
     def grip_a_box(self, suction: Any) -> None:
         box = self.runtime.world.pose(2).position_m
@@ -65,8 +87,18 @@ class TestSimSuction(_Sim, SuctionContract):
 
 
 class TestSimOperator(_Sim, OperatorContract):
-    def make(self, **overrides: Any) -> Device:
-        return SimOperator(SimOperatorConfig(**overrides), self.runtime)
+    """The simulated person at the kiosk (manual mode): the kiosk's buttons answer."""
+
+    def make(self, fault: str | None = None) -> Device:
+        return SimOperator(SimOperatorConfig(manual=True, **self.knobs(fault)), self.runtime)
+
+    def person_says(self, op: Operator, text: str) -> None:
+        assert isinstance(op, SimOperator)
+        op.say(text)
+
+    def person_answers(self, op: Operator, task: PersonTask, outcome: str) -> None:
+        assert isinstance(op, SimOperator)
+        op.answer(task.task_id, outcome)
 
 
 def test_contract_scene_is_at_rest(runtime: SimRuntime) -> None:

@@ -7,11 +7,11 @@ import pytest
 
 from core.frames import Pose
 from hal.clock import SimClock
-from hal.errors import TaskRefused, UnreachableError
+from hal.errors import FrameDropped, TaskRefused, UnreachableError
 from hal.sim.arm import SimArm, SimArmConfig
 from hal.sim.camera import ARM_SEGMENT, DepthNoiseConfig, SimCamera, SimCameraConfig
 from hal.sim.kinematics import TOOL_INTO_SHELF
-from hal.sim.operator import SimOperator, SimOperatorConfig
+from hal.sim.operator import PersonScript, SimOperator, SimOperatorConfig
 from hal.sim.runtime import SimRuntime
 from hal.sim.suction import SimSuction, SimSuctionConfig
 
@@ -92,23 +92,27 @@ def test_suction_grips_only_a_touched_face_and_pulls_the_box_out(
 
 def test_the_person_extracts_after_their_task_time(runtime: SimRuntime, clock: SimClock) -> None:
     with SimOperator(SimOperatorConfig(extract_s=4.0), runtime) as person:
-        person.extract(2)
+        task = person.give("extract", 2)
         with pytest.raises(TaskRefused, match="busy"):
-            person.hold(1)
+            person.give("hold", 1)
         clock.advance(3.9)
         assert 2 in runtime.world.box_ids()
+        assert person.state().answer_to(task.task_id) is None
         clock.advance(0.2)
         st = person.state()
         assert 2 not in runtime.world.box_ids()
         assert st.task is None
-        assert [(t.kind, t.box_id) for t in st.done] == [("extract", 2)]
+        answer = st.answer_to(task.task_id)
+        assert answer is not None
+        assert (answer.kind, answer.box_id, answer.outcome) == ("extract", 2, "done")
 
 
 def test_a_held_box_stays_when_its_support_goes(runtime: SimRuntime, clock: SimClock) -> None:
     with SimOperator(SimOperatorConfig(), runtime) as person:
-        person.hold(3)
+        person.give("hold", 3)
         clock.advance(2.1)
-        assert person.state().holding == 3
+        person.state()
+        assert person.holding == 3
         z = runtime.world.pose(3).position_m[2]
         runtime.world.remove_box(1)  # pull the box below out from under it
         clock.advance(1.0)
@@ -131,7 +135,7 @@ def test_pointing_puts_an_arm_in_the_camera_image(runtime: SimRuntime) -> None:
         cam.read()
         arm_pixels = int((cam.truth() == ARM_SEGMENT).sum())
         assert arm_pixels > 500
-        assert person.state().pointing_at == 2
+        assert person.pointing_at == 2
         person.point_at(None)
         cam.read()
         assert not (cam.truth() == ARM_SEGMENT).any()
@@ -175,3 +179,44 @@ def test_depth_noise_grows_with_distance_and_is_seeded(runtime: SimRuntime) -> N
     assert 0.0015 < float(np.std(err)) < 0.005
     near, far = clean[box] < 1.1, clean[box] > 1.25
     assert np.std(err[far]) > np.std(err[near])
+
+
+def test_the_simulated_camera_drops_every_nth_frame_when_told(runtime: SimRuntime) -> None:
+    with SimCamera(SimCameraConfig(drop_every_n=2), runtime) as cam:
+        cam.read()
+        with pytest.raises(FrameDropped):
+            cam.read()
+        cam.read()
+
+
+def test_the_simulated_person_refuses_a_task_on_a_box_that_is_not_there(
+    runtime: SimRuntime,
+) -> None:
+    with SimOperator(SimOperatorConfig(), runtime) as person:
+        with pytest.raises(TaskRefused, match="no box 999"):
+            person.give("extract", 999)
+        with pytest.raises(TaskRefused, match="cannot see which box"):
+            person.give("hold", 2, at_m=(0.9, -0.5, 1.5))
+
+
+def test_the_scripted_person_reacts_to_the_act_kind_not_the_words(
+    runtime: SimRuntime, clock: SimClock
+) -> None:
+    from hal.types import ActKind, RobotAct
+
+    script = PersonScript(target=2, reaction_s=0.5, resume_after_s=1.0)
+    with SimOperator(SimOperatorConfig(script=script), runtime) as person:
+        person.tell(RobotAct(ActKind.POINT_REQUEST, "Zeig mir die Kiste."))
+        clock.advance(0.6)
+        person.state()
+        assert person.pointing_at == 2
+        assert [u.text for u in person.heard()] == [script.pointing_reply]
+        person.tell(RobotAct(ActKind.ACK, "Please point at it, which one, do you mean, OK?"))
+        clock.advance(0.6)
+        person.state()
+        assert person.pointing_at is None  # an acknowledgement: the arm comes down
+        assert person.heard() == []
+        person.tell(RobotAct(ActKind.RESUME_PROMPT, "..."))
+        clock.advance(1.1)
+        person.state()
+        assert [u.text for u in person.heard()] == ["resume"]

@@ -15,6 +15,7 @@ from core.frames import Frame
 from core.scene import Box, Scene
 from hal.factory import Rig, RigConfig, create_rig
 from hal.sim.camera import ARM_SEGMENT, SimCamera
+from hal.sim.operator import SimOperator
 from perception.dataset import yolo_label_lines
 from perception.errors import FrameError, PerceptionError, WeightsCorruptError, WeightsMissingError
 from perception.evaluate import ap_records, mask_ap
@@ -108,18 +109,24 @@ def test_mask_ap_of_the_truth_itself_is_one(still: tuple[Frame, np.ndarray]) -> 
     assert mask_ap(records, n_gt) == (1.0, 1.0)
 
 
+def _person(rig: Rig) -> SimOperator:
+    person = rig.operator
+    assert isinstance(person, SimOperator)
+    return person
+
+
 @pytest.mark.parametrize("method", ["fingertip", "ray"])
 def test_pointing_at_the_middle_box_is_found(rig: Rig, method: str) -> None:
     p = _geometric()
     scene = p.perceive(rig.camera.read()).scene
     target = min(scene.boxes, key=lambda b: abs(b.position[0] - 0.52) + b.position[2])
-    rig.operator.point_at(2)
+    _person(rig).point_at(2)
     try:
         frame = rig.camera.read()
         result = p.perceive(frame)
         pointed = p.point(frame, replace(result, scene=scene), method)  # type: ignore[arg-type]
     finally:
-        rig.operator.point_at(None)
+        _person(rig).point_at(None)
     assert pointed.pointing
     if method == "ray":
         assert pointed.box_id == target.id
@@ -128,11 +135,11 @@ def test_pointing_at_the_middle_box_is_found(rig: Rig, method: str) -> None:
 def test_boxes_the_segmenter_misses_behind_an_arm_are_kept_from_the_last_look(rig: Rig) -> None:
     p = _geometric()
     before = p.perceive(rig.camera.read()).scene
-    rig.operator.point_at(1)
+    _person(rig).point_at(1)
     try:
         frame = rig.camera.read()
     finally:
-        rig.operator.point_at(None)
+        _person(rig).point_at(None)
     cam = rig.camera
     assert isinstance(cam, SimCamera)
     # A segmenter that sees only the arm: every box is "not made out", but the

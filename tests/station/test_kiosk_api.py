@@ -228,7 +228,7 @@ def test_an_answer_for_another_task_is_409_and_leaves_it(
     op = station.cell.rig.operator
     assert isinstance(op, SimOperator)
     box = sorted(op.runtime.world.box_ids())[0]
-    op.extract(box)
+    op.give("extract", box)
     try:
         for body in ({"box": box, "kind": "hold"}, {"box": box + 1, "kind": "extract"}):
             r = client.post("/api/task/cant", json=body, headers=csrf)
