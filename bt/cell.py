@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import itertools
 import queue
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from bt.commands import LoggedArm
@@ -93,6 +93,11 @@ class Cell:
     ) -> None:
         self.rig = rig
         self.config = config or CellConfig()
+        #: What the planner works with: its settings, timed by this rig's arm and the
+        #: skills' own motion (one source for what the robot does and how long it takes).
+        plan = self.config.plan
+        timing = replace(plan.timing, arm=rig.arm.spec(), motion=self.config.skills.motion)
+        self.plan_config = replace(plan, timing=timing)
         self.clock = rig.clock
         self.outbox = Outbox()
         #: The arm as the tree commands it (each command also logged).

@@ -13,6 +13,7 @@ from bt.services import Outbox
 from core.frames import Pose
 from hal.clock import Clock
 from hal.interfaces import Arm
+from hal.kinematics import ArmSpec
 from hal.lifecycle import State
 from hal.types import ArmState
 
@@ -43,6 +44,9 @@ class LoggedArm(Arm):
 
     def state(self) -> ArmState:
         return self._arm.state()
+
+    def spec(self) -> ArmSpec:
+        return self._arm.spec()
 
     def move_linear(self, target: Pose, *, speed_mps: float | None = None) -> int:
         self._log("move_linear", target_m=list(target.position_m), speed=speed_mps)

@@ -191,7 +191,7 @@ class RetreatHome(SkillBehaviour):
     """Go home at the end of a task."""
 
     def make(self) -> Skill:
-        return retreat_home_skill(self.cell.fx, self.cell.config.skills)
+        return retreat_home_skill(self.cell.fx)
 
 
 class AwaitRequest(CellBehaviour):
@@ -465,7 +465,7 @@ class PlanTask(CellBehaviour):
             target=goal.target,
             roles=self.bb.roles or cfg.roles,
             holder=cfg.holder,
-            config=cfg.plan,
+            config=self.cell.plan_config,
         )
         self.job = self.cell.workers.submit(
             "plan", make_plan, req, latency_s=cfg.plan_latency_s, process=True

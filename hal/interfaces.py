@@ -12,6 +12,7 @@ from __future__ import annotations
 import abc
 
 from core.frames import Frame, Pose
+from hal.kinematics import ArmSpec
 from hal.lifecycle import Device
 from hal.types import (
     ArmState,
@@ -53,6 +54,10 @@ class Arm(Device, abc.ABC):
     @abc.abstractmethod
     def state(self) -> ArmState:
         """The arm's timestamped state (configured)."""
+
+    @abc.abstractmethod
+    def spec(self) -> ArmSpec:
+        """Where the arm stands, its speed limits and home (for planning; any state)."""
 
     @abc.abstractmethod
     def move_linear(self, target: Pose, *, speed_mps: float | None = None) -> int:

@@ -7,13 +7,12 @@ shelf, y into it, z up); the tool always points into the shelf.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
 
+from core.motion import ExtractMotion
 from core.scene import Box
 from hal.errors import ConfigError
-from hal.sim.arm import HOME_Q_DEG
 from skills.base import Effectors, PhasedSkill
 from skills.phases import (
     ExpectHolding,
@@ -30,41 +29,20 @@ from skills.phases import (
 class SkillConfig:
     """Distances in metres, speeds in m/s."""
 
-    approach_m: float = 0.10
-    #: Full speed up to this far in front of the face as seen; then the guarded approach.
-    guard_m: float = 0.03
-    approach_speed_mps: float = 0.04
+    #: The extract motion (also what the planner times: core.motion).
+    motion: ExtractMotion = field(default_factory=ExtractMotion)
     #: How far past the perceived face the guarded approach may go before giving up.
     contact_overshoot_m: float = 0.025
-    pull_margin_m: float = 0.05
     back_off_m: float = 0.10
-    #: Where the cup releases a carried box.
-    drop_zone_m: Position = (1.15, -0.40, 0.45)
-    #: A box hangs behind the cup by its depth: a deep one is carried further out, so
-    #: that its centre is released at least this far in front of the shelf (the tote).
-    drop_clear_y_m: float = -0.28
     #: The depth taken for a box stowed after an interruption (its depth is not known).
     stow_depth_m: float = 0.32
-    home_q_deg: tuple[float, ...] = HOME_Q_DEG
     #: When stowing a box held at an unknown depth, pull it out this far first.
     stow_pull_m: float = 0.40
 
     def __post_init__(self) -> None:
-        for name in (
-            "approach_m",
-            "guard_m",
-            "approach_speed_mps",
-            "contact_overshoot_m",
-            "back_off_m",
-        ):
+        for name in ("contact_overshoot_m", "back_off_m"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"SkillConfig.{name} must be > 0, got {getattr(self, name)!r}")
-        if len(self.home_q_deg) != 6:
-            raise ConfigError("SkillConfig.home_q_deg must have 6 angles")
-
-    @property
-    def home_q_rad(self) -> tuple[float, ...]:
-        return tuple(math.radians(v) for v in self.home_q_deg)
 
 
 @dataclass(frozen=True)
@@ -109,8 +87,8 @@ def _out_of_shelf(y_front_m: float) -> Callable[[Effectors], Position]:
 def _approach(box: BoxTarget, cfg: SkillConfig) -> list[MoveLinear | VacuumOn | GuardedApproach]:
     """Straight to 10 cm in front of the face, at full speed to ``guard_m`` from it, then
     slowly with the vacuum on until the cup grips (the face may be a little off)."""
-    pre = _offset(box.face_m, -cfg.approach_m)
-    near = _offset(box.face_m, -cfg.guard_m)
+    pre = _offset(box.face_m, -cfg.motion.approach_m)
+    near = _offset(box.face_m, -cfg.motion.guard_m)
     return [
         MoveLinear("approach", lambda fx: pre),
         MoveLinear("close in", lambda fx: near),
@@ -119,23 +97,21 @@ def _approach(box: BoxTarget, cfg: SkillConfig) -> list[MoveLinear | VacuumOn | 
             "contact",
             box.box_id,
             _offset(box.face_m, cfg.contact_overshoot_m),
-            cfg.approach_speed_mps,
+            cfg.motion.approach_speed_mps,
         ),
     ]
 
 
 def drop_point(cfg: SkillConfig, depth_m: float) -> Position:
-    """Where the cup releases a box ``depth_m`` deep: the drop zone, or further out until
-    the box's centre is in front of ``drop_clear_y_m``."""
-    x, y, z = cfg.drop_zone_m
-    return (x, min(y, cfg.drop_clear_y_m - depth_m / 2), z)
+    """Where the cup releases a box ``depth_m`` deep (ExtractMotion.drop_point)."""
+    return cfg.motion.drop_point(depth_m)
 
 
 def _take_out(box: BoxTarget, cfg: SkillConfig) -> list[MoveLinear | ExpectHolding | Release]:
     """The box on the cup: pull straight out, check it came along, carry, release."""
     drop = drop_point(cfg, box.depth_m)
     return [
-        MoveLinear("pull out", _from_tcp(-(box.depth_m + cfg.pull_margin_m))),
+        MoveLinear("pull out", _from_tcp(-(box.depth_m + cfg.motion.pull_margin_m))),
         ExpectHolding("box left its place", box.box_id),
         MoveLinear("carry", lambda fx: drop),
         Release(),
@@ -168,9 +144,9 @@ def release_skill(fx: Effectors, cfg: SkillConfig | None = None) -> PhasedSkill:
     return PhasedSkill("release", fx, [Release(), MoveLinear("back off", _from_tcp(-c.back_off_m))])
 
 
-def retreat_home_skill(fx: Effectors, cfg: SkillConfig | None = None) -> PhasedSkill:
-    c = cfg or SkillConfig()
-    return PhasedSkill("retreat home", fx, [MoveJoint("home", c.home_q_rad)])
+def retreat_home_skill(fx: Effectors) -> PhasedSkill:
+    """Joint move to the arm's own home (ArmSpec.home_q_deg)."""
+    return PhasedSkill("retreat home", fx, [MoveJoint("home", fx.arm.spec().home_q_rad)])
 
 
 def stow_skill(fx: Effectors, cfg: SkillConfig | None = None) -> PhasedSkill:
@@ -182,23 +158,24 @@ def stow_skill(fx: Effectors, cfg: SkillConfig | None = None) -> PhasedSkill:
     """
     c = cfg or SkillConfig()
     drop = drop_point(c, c.stow_depth_m)
+    home = fx.arm.spec().home_q_rad
     if fx.suction.state().holding:
         phases = [
             MoveLinear("pull out", _out_of_shelf(c.stow_pull_m)),
             MoveLinear("carry", lambda fx: drop),
             Release(),
-            MoveJoint("home", c.home_q_rad),
+            MoveJoint("home", home),
         ]
     elif at_drop_zone(fx.arm.state().tcp.position_m, c):
         phases = []
     else:
-        phases = [MoveJoint("home", c.home_q_rad)]
+        phases = [MoveJoint("home", home)]
     return PhasedSkill("stow", fx, phases)
 
 
 def at_drop_zone(tcp_m: Position, cfg: SkillConfig, tol_m: float = 0.05) -> bool:
     """Whether the TCP is where the cup releases boxes (any depth's drop point)."""
-    x, y, z = cfg.drop_zone_m
+    x, y, z = cfg.motion.drop_zone_m
     return abs(tcp_m[0] - x) <= tol_m and abs(tcp_m[2] - z) <= tol_m and tcp_m[1] <= y + tol_m
 
 

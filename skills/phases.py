@@ -12,7 +12,7 @@ from collections.abc import Callable
 import numpy as np
 
 from core.frames import Pose
-from hal.sim.kinematics import TOOL_INTO_SHELF
+from hal.kinematics import TOOL_INTO_SHELF
 from skills.base import Effectors, Phase, Status
 
 Position = tuple[float, float, float]

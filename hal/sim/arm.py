@@ -16,11 +16,12 @@ from core.frames import Pose
 from hal.errors import ConfigError, ProtectiveStop, UnreachableError
 from hal.faults import FaultConfig
 from hal.interfaces import Arm, FaultLatch
-from hal.lifecycle import State
-from hal.sim.kinematics import (
+from hal.kinematics import (
+    H2515_HOME_Q_DEG,
     H2515_JOINT_SPEED_DEG_S,
     TOOL_INTO_SHELF,
     ArmModel,
+    ArmSpec,
     Profile,
     Vec,
     interp_pose,
@@ -29,11 +30,9 @@ from hal.sim.kinematics import (
     matrix_to_quat,
     quat_to_matrix,
 )
+from hal.lifecycle import State
 from hal.sim.runtime import SimRuntime
 from hal.types import ArmState
-
-#: Home: folded in front of the shelf, tool pointing into it.
-HOME_Q_DEG = (90.0, -31.1, 174.9, 0.0, -143.8, 90.0)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -43,7 +42,7 @@ class SimArmConfig:
     base_m: tuple[float, float, float] = (0.5, -0.85, 0.40)
     joint_speed_deg_s: tuple[float, ...] = H2515_JOINT_SPEED_DEG_S
     tcp_speed_cap_mps: float = 0.25
-    home_q_deg: tuple[float, ...] = HOME_Q_DEG
+    home_q_deg: tuple[float, ...] = H2515_HOME_Q_DEG
     protective_stop_after_motions: int | None = None
     faults: FaultConfig = field(default_factory=FaultConfig)
 
@@ -110,6 +109,15 @@ class SimArm(Arm):
         self._halt(self.runtime.clock.now())
 
     # --- reads -----------------------------------------------------------
+    def spec(self) -> ArmSpec:
+        c = self.config
+        return ArmSpec(
+            base_m=c.base_m,
+            joint_speed_deg_s=c.joint_speed_deg_s,
+            tcp_speed_cap_mps=c.tcp_speed_cap_mps,
+            home_q_deg=c.home_q_deg,
+        )
+
     def state(self) -> ArmState:
         with self._lock:
             self._require_configured("state")

@@ -18,8 +18,8 @@ import pybullet
 from hal.errors import ConfigError, VacuumLost
 from hal.faults import FaultConfig
 from hal.interfaces import Arm, FaultLatch, Suction
+from hal.kinematics import Vec, matrix_to_quat, quat_to_matrix
 from hal.sim.arm import SimArm
-from hal.sim.kinematics import Vec, matrix_to_quat, quat_to_matrix
 from hal.sim.runtime import SimRuntime
 from hal.types import SuctionState
 

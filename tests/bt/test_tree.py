@@ -230,3 +230,23 @@ def test_rig_without_script_waits_for_a_request(cell: Cell) -> None:
     assert tip is not None
     assert tip.name == "await request"
     assert cell.rig.arm.state().moving is False
+
+
+def test_the_planner_times_the_robot_by_the_rigs_arm_and_the_skills_motion() -> None:
+    from core.motion import ExtractMotion
+    from plan.timing import TimingConfig
+    from skills import SkillConfig
+
+    motion = ExtractMotion(approach_m=0.15)
+    config = RigConfig.from_mapping({"arm": {"tcp_speed_cap_mps": 0.2}})
+    with create_rig(config, scene=generate_scene(1, 4)) as rig:
+        cell = Cell(rig, CellConfig(skills=SkillConfig(motion=motion)), Perceiver())
+        try:
+            timing = cell.plan_config.timing
+            assert timing.arm == rig.arm.spec()
+            assert timing.arm.tcp_speed_cap_mps == 0.2
+            assert timing.motion is motion
+        finally:
+            cell.close()
+    with create_rig(RigConfig(), scene=generate_scene(1, 4)) as rig:
+        assert rig.arm.spec() == TimingConfig().arm  # the defaults agree too

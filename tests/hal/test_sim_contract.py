@@ -11,10 +11,10 @@ from core.frames import Pose
 from hal.clock import SimClock
 from hal.faults import FaultConfig
 from hal.interfaces import Operator
+from hal.kinematics import TOOL_INTO_SHELF
 from hal.lifecycle import Device
 from hal.sim.arm import SimArm, SimArmConfig
 from hal.sim.camera import SimCamera, SimCameraConfig
-from hal.sim.kinematics import TOOL_INTO_SHELF
 from hal.sim.operator import SimOperator, SimOperatorConfig
 from hal.sim.runtime import SimRuntime
 from hal.sim.suction import SimSuction, SimSuctionConfig

@@ -8,9 +8,9 @@ import pytest
 from core.frames import Pose
 from hal.clock import SimClock
 from hal.errors import FrameDropped, TaskRefused, UnreachableError
+from hal.kinematics import TOOL_INTO_SHELF
 from hal.sim.arm import SimArm, SimArmConfig
 from hal.sim.camera import ARM_SEGMENT, DepthNoiseConfig, SimCamera, SimCameraConfig
-from hal.sim.kinematics import TOOL_INTO_SHELF
 from hal.sim.operator import PersonScript, SimOperator, SimOperatorConfig
 from hal.sim.runtime import SimRuntime
 from hal.sim.suction import SimSuction, SimSuctionConfig

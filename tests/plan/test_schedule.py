@@ -11,8 +11,8 @@ import pytest
 from core.frames import Pose
 from core.scene import Box, Scene
 from hal.clock import SimClock
-from hal.sim.arm import SimArm, SimArmConfig
-from hal.sim.kinematics import TOOL_INTO_SHELF
+from hal.kinematics import TOOL_INTO_SHELF
+from hal.sim.arm import SimArm
 from plan.graph import build_graph
 from plan.pipeline import PlanConfig, measure
 from plan.schedule import (
@@ -135,9 +135,8 @@ def test_robot_times_are_what_the_extract_skill_takes() -> None:
     with create_rig(RigConfig(), scene=Scene(boxes=(box,))) as rig:
         clock = rig.clock
         assert isinstance(clock, SimClock)
-        x, y, z = cfg.drop_zone_m  # where the last box (as deep as this one) was released
-        y = min(y, cfg.drop_clear_y_m - box.size[1] / 2)
-        rig.arm.move_linear(Pose((x, y, z), TOOL_INTO_SHELF))
+        # Where the last box (as deep as this one) was released.
+        rig.arm.move_linear(Pose(cfg.motion.drop_point(box.size[1]), TOOL_INTO_SHELF))
         while rig.arm.state().moving:
             clock.advance(cfg.tick_s)
         # The target is where the skill grips (near the face's top); the time model
@@ -162,10 +161,6 @@ def _wait(arm: SimArm, clock: SimClock) -> None:
             return
         clock.advance(0.01)
     raise AssertionError("arm never stopped")
-
-
-def test_default_arm_config_is_the_one_the_planner_uses() -> None:
-    assert TimingConfig().arm == SimArmConfig()
 
 
 @pytest.mark.parametrize("seed", [8, 44])

@@ -1,4 +1,8 @@
-"""Kinematic model of the simulated arm: forward kinematics, IK and motion timing.
+"""Kinematic model of the arm: forward kinematics, IK, motion timing, and the arm's spec.
+
+:class:`ArmSpec` is what an arm backend supplies for planning: where its base stands
+in the shelf frame, its joint-speed limits, the collaborative TCP cap and its home
+pose. The simulated arm moves by this model; the planner times the robot with it.
 
 The geometry approximates a Doosan H2515 (6 axes, 1.5 m reach) as a PUMA-style
 arm with a spherical wrist: 0.80 m upper arm, 0.70 m forearm, plus a 0.28 m wrist
@@ -247,3 +251,27 @@ def matrix_to_quat(R: Vec) -> tuple[float, float, float, float]:
 
 #: Tool pointing into the shelf (+y): the orientation for suction on a front face.
 TOOL_INTO_SHELF = matrix_to_quat(np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]]))
+
+#: Home of the H2515 here: folded in front of the shelf, tool pointing into it.
+H2515_HOME_Q_DEG = (90.0, -31.1, 174.9, 0.0, -143.8, 90.0)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ArmSpec:
+    """An arm as the planner needs it. Units in the names; ``base_m`` in the shelf frame."""
+
+    base_m: tuple[float, float, float] = (0.5, -0.85, 0.40)
+    joint_speed_deg_s: tuple[float, ...] = H2515_JOINT_SPEED_DEG_S
+    tcp_speed_cap_mps: float = 0.25
+    home_q_deg: tuple[float, ...] = H2515_HOME_Q_DEG
+
+    @property
+    def home_q_rad(self) -> tuple[float, ...]:
+        return tuple(math.radians(v) for v in self.home_q_deg)
+
+    def model(self) -> ArmModel:
+        return ArmModel(
+            base_m=self.base_m,
+            joint_speed_deg_s=self.joint_speed_deg_s,
+            tcp_speed_cap_mps=self.tcp_speed_cap_mps,
+        )

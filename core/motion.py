@@ -1,0 +1,42 @@
+"""The robot's extract motion: the one set of distances and speeds the skills perform
+and the planner times (``skills.library`` and ``plan.timing`` both read it).
+
+Positions are metres in the shelf frame; speeds m/s.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+Position = tuple[float, float, float]
+
+
+@dataclass(frozen=True, kw_only=True)
+class ExtractMotion:
+    """A straight move to ``approach_m`` in front of the face, full speed to ``guard_m``
+    from it, the guarded approach at ``approach_speed_mps``, grip, a straight pull by the
+    box's depth plus ``pull_margin_m``, a carry to the drop zone, release."""
+
+    approach_m: float = 0.10
+    #: Full speed up to this far in front of the face as seen; then the guarded approach.
+    guard_m: float = 0.03
+    approach_speed_mps: float = 0.04
+    pull_margin_m: float = 0.05
+    #: Where the cup releases a carried box.
+    drop_zone_m: Position = (1.15, -0.40, 0.45)
+    #: A box hangs behind the cup by its depth: a deep one is carried further out, so
+    #: that its centre is released at least this far in front of the shelf (the tote).
+    drop_clear_y_m: float = -0.28
+
+    def __post_init__(self) -> None:
+        for name in ("approach_m", "guard_m", "approach_speed_mps", "pull_margin_m"):
+            if not getattr(self, name) > 0:
+                raise ValueError(f"ExtractMotion.{name} must be > 0, got {getattr(self, name)!r}")
+        if not self.guard_m < self.approach_m:
+            raise ValueError("ExtractMotion.guard_m must be less than approach_m")
+
+    def drop_point(self, depth_m: float) -> Position:
+        """Where the cup releases a box ``depth_m`` deep: the drop zone, or further out
+        until the box's centre is in front of ``drop_clear_y_m``."""
+        x, y, z = self.drop_zone_m
+        return (x, min(y, self.drop_clear_y_m - depth_m / 2), z)
