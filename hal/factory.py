@@ -35,7 +35,13 @@ BACKENDS: dict[str, dict[str, tuple[str, str]]] = {
     },
     "arm": {"sim": ("hal.sim.arm:SimArm", "hal.sim.arm:SimArmConfig")},
     "suction": {"sim": ("hal.sim.suction:SimSuction", "hal.sim.suction:SimSuctionConfig")},
-    "operator": {"sim": ("hal.sim.operator:SimOperator", "hal.sim.operator:SimOperatorConfig")},
+    "operator": {
+        "sim": ("hal.sim.operator:SimOperator", "hal.sim.operator:SimOperatorConfig"),
+        "station": (
+            "hal.station.operator:StationOperator",
+            "hal.station.operator:StationOperatorConfig",
+        ),
+    },
 }
 DEVICE_ORDER = ("camera", "arm", "suction", "operator")
 

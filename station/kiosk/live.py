@@ -16,6 +16,7 @@ Thread-safe methods: :meth:`type_text`, :meth:`speak`, :meth:`stop`, :meth:`resu
 
 from __future__ import annotations
 
+import contextlib
 import itertools
 import threading
 import time
@@ -41,6 +42,7 @@ from hal.errors import TaskRefused
 from hal.factory import DeviceSpec, Rig, RigConfig, create_rig
 from hal.interfaces import OperatorPanel
 from hal.types import PersonTask, TaskAnswer
+from interaction.answers import task_answer
 from logbook.recorder import Recorder, RecorderConfig
 from perception.geometry import project
 from perception.perceive import Perceiver
@@ -257,8 +259,18 @@ class LiveStation:
         self.cell.type_text(text)
 
     def speak(self, text: str) -> None:
-        """What the microphone heard: the person said it (source "speech" in the log)."""
-        self._panel().hear(text, source="speech")
+        """What the microphone heard: the person said it (source "speech" in the log).
+
+        "Done" or "I can't" said while the person has a task answers that task, as the
+        buttons would (interaction.answers: whole short utterances only).
+        """
+        panel = self._panel()
+        task = self.cell.rig.operator.state().task
+        outcome = task_answer(text) if task is not None else None
+        if task is not None and outcome is not None:
+            with contextlib.suppress(TaskRefused):  # the task ended meanwhile
+                panel.answer(task.task_id, outcome, source="speech")
+        panel.hear(text, source="speech")
 
     def stop(self) -> None:
         """Stop the arm now (the HAL's stop), latch the e-stop in the tree, withdraw the

@@ -242,6 +242,28 @@ def test_an_answer_for_another_task_is_409_and_leaves_it(
             op.withdraw()
 
 
+def test_a_spoken_done_answers_the_persons_task_and_is_heard(
+    kiosk: tuple[LiveStation, TestClient],
+) -> None:
+    station, _ = kiosk
+    op = station.cell.rig.operator
+    assert isinstance(op, SimOperator)
+    box = sorted(op.runtime.world.box_ids())[-1]
+    task = op.give("hold", box)
+    try:
+        station.speak("take box 3")  # not an answer: the task goes on
+        assert op.state().task == task
+        station.speak("I'm done.")
+        answer = op.state().answer_to(task.task_id)
+        assert answer is not None
+        assert (answer.outcome, answer.source) == ("done", "speech")
+        assert op.holding == box  # Done carried the hold out on the simulated shelf
+    finally:
+        if op.state().task is not None:
+            op.withdraw()
+        op.release_hold()
+
+
 def test_logs_list_the_recording_and_review_it(kiosk: tuple[LiveStation, TestClient]) -> None:
     _, client = kiosk
     login(client)
