@@ -209,10 +209,12 @@ def run_scenario(
     cell_cfg = sc.cell if roles is None else replace(sc.cell, roles=roles)
     settings = {k: dict(v) for k, v in sc.hal_settings.items()}
     op = settings.setdefault("operator", {})
+    # The camera's noise and calibration error and the arm's calibration error are
+    # drawn from the scenario's seed (unless its settings say otherwise).
     rig_cfg = RigConfig(
         operator=DeviceSpec(settings={**op, "script": sc.script}),
-        arm=DeviceSpec(settings=settings.get("arm", {})),
-        camera=DeviceSpec(settings=settings.get("camera", {})),
+        arm=DeviceSpec(settings={"seed": sc.seed, **settings.get("arm", {})}),
+        camera=DeviceSpec(settings={"seed": sc.seed, **settings.get("camera", {})}),
         suction=DeviceSpec(settings=settings.get("suction", {})),
     )
     start = {b.id: np.asarray(b.position) for b in sc.scene.boxes}

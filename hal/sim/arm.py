@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from core.calibration import perturbed
 from core.frames import Pose
 from hal.errors import ConfigError, ProtectiveStop, UnreachableError
 from hal.faults import FaultConfig
@@ -43,6 +44,16 @@ class SimArmConfig:
     joint_speed_deg_s: tuple[float, ...] = H2515_JOINT_SPEED_DEG_S
     tcp_speed_cap_mps: float = 0.25
     home_q_deg: tuple[float, ...] = H2515_HOME_Q_DEG
+    #: How far the true base is from ``base_m`` (the calibrated base the arm moves by):
+    #: this far in a direction and turned this much about an axis through the base, both
+    #: drawn from ``seed``. The cup goes where the true base puts it. Zero: exact.
+    calibration_error_m: float = 0.002
+    calibration_error_deg: float = 0.1
+    seed: int = 0
+    #: A calibration's T_shelf_base (rows): the arm moves by its translation instead of
+    #: ``base_m`` (the simulated truth stays ``base_m``; the error settings then do not
+    #: apply). Its rotation must be within 1 degree of none (the model has no base tilt).
+    calibrated_T_shelf_base: tuple[tuple[float, ...], ...] | None = None
     protective_stop_after_motions: int | None = None
     faults: FaultConfig = field(default_factory=FaultConfig)
 
@@ -55,9 +66,41 @@ class SimArmConfig:
             )
         if len(self.home_q_deg) != 6:
             raise ConfigError("home_q_deg must have 6 angles")
+        if not (0 <= self.calibration_error_m <= 0.1 and 0 <= self.calibration_error_deg <= 5):
+            raise ConfigError(
+                "calibration_error_m must be within [0, 0.1] and calibration_error_deg within "
+                f"[0, 5], got {self.calibration_error_m}, {self.calibration_error_deg}"
+            )
+        T = self.calibrated_T_shelf_base
+        if T is not None:
+            R = np.asarray(T, dtype=np.float64)[:3, :3]
+            if np.degrees(np.arccos(np.clip((np.trace(R) - 1) / 2, -1, 1))) > 1.0:
+                raise ConfigError(
+                    "calibrated_T_shelf_base turns the base by more than 1 degree: the "
+                    "simulated arm's model has no base rotation"
+                )
         n = self.protective_stop_after_motions
         if n is not None and n < 0:
             raise ConfigError("protective_stop_after_motions must be >= 0")
+
+
+def true_base(config: SimArmConfig) -> Vec:
+    """Where the simulated arm's base truly is: ``base_m`` with the calibration error
+    drawn from the seed, or exactly ``base_m`` when a calibration is given."""
+    T_base = np.eye(4)
+    T_base[:3, 3] = config.base_m
+    if config.calibrated_T_shelf_base is not None:
+        return T_base
+    rng = np.random.default_rng([config.seed, 11])
+    return perturbed(T_base, config.calibration_error_m, config.calibration_error_deg, rng)
+
+
+def believed_base_m(config: SimArmConfig) -> tuple[float, float, float]:
+    """The base the arm moves by: its calibration's, else ``base_m``."""
+    T = config.calibrated_T_shelf_base
+    if T is None:
+        return config.base_m
+    return (float(T[0][3]), float(T[1][3]), float(T[2][3]))
 
 
 @dataclass(frozen=True)
@@ -93,11 +136,16 @@ class SimArm(Arm):
         super().__init__(config.faults)
         self.config = config
         self.runtime = runtime
+        believed = believed_base_m(config)
         self.model = ArmModel(
-            base_m=config.base_m,
+            base_m=believed,
             joint_speed_deg_s=config.joint_speed_deg_s,
             tcp_speed_cap_mps=config.tcp_speed_cap_mps,
         )
+        T_base = np.eye(4)
+        T_base[:3, 3] = believed
+        #: True pose = T_error @ the pose the arm believes (its calibrated base).
+        self.T_error: Vec = true_base(config) @ np.linalg.inv(T_base)
         self._q = np.radians(config.home_q_deg)
         self._motion: _Motion | None = None
         self._next_id = 1
@@ -112,7 +160,7 @@ class SimArm(Arm):
     def spec(self) -> ArmSpec:
         c = self.config
         return ArmSpec(
-            base_m=c.base_m,
+            base_m=believed_base_m(c),
             joint_speed_deg_s=c.joint_speed_deg_s,
             tcp_speed_cap_mps=c.tcp_speed_cap_mps,
             home_q_deg=c.home_q_deg,
@@ -123,7 +171,7 @@ class SimArm(Arm):
             self._require_configured("state")
             t = self._advance()
             q = self._q if self._motion is None else self._motion.q_at(t)
-            T = self.tcp_at(t)
+            T = self._believed_tcp_at(t)
             return ArmState(
                 t_s=t,
                 q_rad=tuple(float(v) for v in q),
@@ -134,7 +182,12 @@ class SimArm(Arm):
             )
 
     def tcp_at(self, t: float) -> Vec:
-        """TCP transform at clock time ``t`` (used by the suction cup each physics step)."""
+        """Where the TCP truly is at clock time ``t`` (the suction cup, each physics step)."""
+        out: Vec = self.T_error @ self._believed_tcp_at(t)
+        return out
+
+    def _believed_tcp_at(self, t: float) -> Vec:
+        """The TCP transform by the arm's own (calibrated) model: what it reports."""
         with self._lock:
             m = self._motion
             if m is None:

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import numpy.typing as npt
 
+from core.calibration import perturbed
 from core.camera import CameraPose, Intrinsics
 from core.frames import Frame
 from hal.errors import ConfigError, FrameDropped, NoFrameError, StaleFrameError
@@ -51,6 +52,14 @@ class SimCameraConfig:
     seed: int = 0
     shadow: bool = False  # TinyRenderer's shadows double the render time (~75 -> ~150 ms)
     noise: DepthNoiseConfig = field(default_factory=DepthNoiseConfig)
+    #: How far the calibrated pose (what frames carry as T_shelf_cam) is from the true
+    #: one (what is rendered): this far in a direction and turned this much about an
+    #: axis, both drawn from ``seed``. Zero for an exact pose.
+    calibration_error_m: float = 0.003
+    calibration_error_deg: float = 0.2
+    #: A calibration's T_shelf_cam (rows) to report instead (the error settings then
+    #: do not apply): a station running the simulator with its calibration file.
+    calibrated_T_shelf_cam: tuple[tuple[float, ...], ...] | None = None
     drop_every_n: int | None = None
     freeze_after_frames: int | None = None
     faults: FaultConfig = field(default_factory=FaultConfig)
@@ -58,6 +67,11 @@ class SimCameraConfig:
     def __post_init__(self) -> None:
         if not self.fps > 0:
             raise ConfigError(f"fps must be > 0, got {self.fps}")
+        if not (0 <= self.calibration_error_m <= 0.1 and 0 <= self.calibration_error_deg <= 5):
+            raise ConfigError(
+                "calibration_error_m must be within [0, 0.1] and calibration_error_deg within "
+                f"[0, 5], got {self.calibration_error_m}, {self.calibration_error_deg}"
+            )
         if self.drop_every_n is not None and self.drop_every_n < 1:
             raise ConfigError("drop_every_n must be >= 1")
         if self.freeze_after_frames is not None and self.freeze_after_frames < 0:
@@ -75,7 +89,16 @@ class SimCamera(RGBDCamera):
         self.config = config
         self.runtime = runtime
         self._rng = np.random.default_rng(config.seed)
-        self._T = config.pose.T_shelf_cam()
+        #: The true pose (rendered) and the calibrated one (what frames carry).
+        self.T_true = config.pose.T_shelf_cam()
+        self._T = perturbed(
+            self.T_true,
+            config.calibration_error_m,
+            config.calibration_error_deg,
+            np.random.default_rng([config.seed, 7]),
+        )
+        if config.calibrated_T_shelf_cam is not None:
+            self._T = np.array(config.calibrated_T_shelf_cam, dtype=np.float64)
         self._last: Frame | None = None
         self._last_truth: npt.NDArray[np.int32] | None = None
         self._captures = 0

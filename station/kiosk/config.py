@@ -7,6 +7,7 @@
     boxes = 10
     roles = "shared"           # shared | robot | human
     log_dir = "logs/station"   # "" for no recording
+    calibration = ""           # a file from `shelfmate calibrate` ("" the design pose)
     [bind]   host = "127.0.0.1"  port = 8080  allowed_hosts = []
     [camera] view_hz = 2.0  serial = ""
     [arm]    address = ""
@@ -25,6 +26,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from core.calibration import Calibration, CalibrationError
+from core.calibration import load as load_calibration
 from hal.config import from_mapping
 from hal.errors import ConfigError
 
@@ -140,6 +143,8 @@ class StationConfig:
     #: Who may work: shared (robot and person), robot (robot only) or human (person only).
     roles: str = "shared"
     log_dir: str = "logs/station"
+    #: A calibration file (shelfmate calibrate; docs/hardware.md); "" for the design pose.
+    calibration: str = ""
     bind: BindConfig = field(default_factory=BindConfig)
     camera: CameraConfig = field(default_factory=CameraConfig)
     arm: ArmConfig = field(default_factory=ArmConfig)
@@ -168,6 +173,15 @@ class StationConfig:
             raise ConfigError("users: names must be unique")
         if not any(u.role == "supervisor" for u in self.users):
             raise ConfigError("users must include a supervisor (only they may resume)")
+        if self.calibration:
+            try:
+                load_calibration(Path(self.calibration))
+            except CalibrationError as e:
+                raise ConfigError(f"calibration: {e}") from e
+
+    def load_calibration(self) -> Calibration | None:
+        """The station's calibration (validated at start), or None for the design pose."""
+        return load_calibration(Path(self.calibration)) if self.calibration else None
 
     @property
     def log_path(self) -> Path | None:

@@ -141,7 +141,19 @@ class LiveStation:
         return self._cell
 
     def _rig_config(self) -> RigConfig:
-        return RigConfig(operator=DeviceSpec(settings={"manual": True}))
+        """The simulated cell; with a calibration, the robot believes it (the simulated
+        truth stays the design pose, so the difference is the calibration's error)."""
+        camera: dict[str, Any] = {}
+        arm: dict[str, Any] = {}
+        cal = self.config.load_calibration()
+        if cal is not None:
+            camera = {"calibrated_T_shelf_cam": cal.T_shelf_cam, "intrinsics": cal.intrinsics}
+            arm = {"calibrated_T_shelf_base": cal.T_shelf_base}
+        return RigConfig(
+            camera=DeviceSpec(settings=camera),
+            arm=DeviceSpec(settings=arm),
+            operator=DeviceSpec(settings={"manual": True}),
+        )
 
     def _main(self) -> None:
         try:

@@ -220,3 +220,32 @@ def test_the_scripted_person_reacts_to_the_act_kind_not_the_words(
         clock.advance(1.1)
         person.state()
         assert [u.text for u in person.heard()] == ["resume"]
+
+
+def test_the_simulated_camera_reports_its_calibrated_pose_not_the_true_one(
+    runtime: SimRuntime,
+) -> None:
+    import math
+
+    for seed in (0, 1):
+        cfg = SimCameraConfig(seed=seed, calibration_error_m=0.003, calibration_error_deg=0.2)
+        with SimCamera(cfg, runtime) as cam:
+            T = cam.read().T_shelf_cam
+            R = T[:3, :3] @ cam.T_true[:3, :3].T
+            angle = math.degrees(math.acos(min(1.0, (float(np.trace(R)) - 1) / 2)))
+            assert np.linalg.norm(T[:3, 3] - cam.T_true[:3, 3]) == pytest.approx(0.003)
+            assert angle == pytest.approx(0.2, abs=1e-6)
+    exact = SimCameraConfig(calibration_error_m=0.0, calibration_error_deg=0.0)
+    with SimCamera(exact, runtime) as cam:
+        assert np.array_equal(cam.read().T_shelf_cam, cam.T_true)
+
+
+def test_the_simulated_cup_goes_where_the_true_base_puts_it(runtime: SimRuntime) -> None:
+    with SimArm(SimArmConfig(seed=5), runtime) as arm:
+        reported = np.asarray(arm.state().tcp.position_m)
+        true = arm.tcp_at(runtime.clock.now())[:3, 3]
+        assert 0.0005 < np.linalg.norm(true - reported) < 0.01
+    exact = SimArmConfig(calibration_error_m=0.0, calibration_error_deg=0.0)
+    with SimArm(exact, runtime) as arm:
+        reported = np.asarray(arm.state().tcp.position_m)
+        assert np.allclose(arm.tcp_at(runtime.clock.now())[:3, 3], reported)
