@@ -14,11 +14,14 @@ import queue
 from dataclasses import dataclass, field, replace
 from typing import Any
 
+import numpy as np
+
 from bt.commands import LoggedArm
 from bt.services import CameraStream, Hazards, MotionMonitor, Outbox, Workers
 from core.frames import Frame
 from hal.errors import ConfigError
 from hal.factory import Rig
+from hal.kinematics import Capsule, link_capsules
 from hal.types import RobotAct
 from interaction.dialogue import Dialogue
 from interaction.phrases import Phrasebook
@@ -156,6 +159,13 @@ class Cell:
             },
         )
         return act
+
+    # --- the robot's own body ---------------------------------------------------
+    def robot(self) -> list[Capsule]:
+        """The arm's links where its joint state and calibration put them (shelf frame):
+        what the camera sees of the robot itself."""
+        q = np.asarray(self.rig.arm.state().q_rad, dtype=np.float64)
+        return link_capsules(self.rig.arm.spec().model().frames(q))
 
     # --- kiosk inputs ----------------------------------------------------------
     def press_stop(self) -> None:

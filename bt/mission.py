@@ -7,6 +7,7 @@ perception or planning job, a skill) and only polls it in ``update()``.
 from __future__ import annotations
 
 import functools
+from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
 
@@ -18,6 +19,7 @@ from bt.cell import Cell
 from bt.services import FrameTicket, Job, MotionMonitor, WatchRegions
 from core.frames import Frame
 from core.scene import Box, Scene
+from hal.kinematics import Capsule
 from interaction.parser import parse
 from interaction.types import Intent
 from perception.perceive import Perceiver, Perception
@@ -60,9 +62,10 @@ def perceive_frame(
     held: frozenset[int],
     *,
     cross_check: bool = False,
+    robot: Sequence[Capsule] = (),
 ) -> Look:
     """The worker job: scene, pointing and watched faces from one frame."""
-    perception = perceiver.perceive(frame, previous, held, cross_check=cross_check)
+    perception = perceiver.perceive(frame, previous, held, cross_check=cross_check, robot=robot)
     pointing = perceiver.point(frame, perception)
     return Look(frame, perception, pointing, monitor.regions(frame, perception.scene))
 
@@ -97,7 +100,9 @@ class PerceptionRun:
                 return True
             self.job = self.cell.workers.submit(
                 "perceive",
-                functools.partial(perceive_frame, cross_check=self.cell.cross_check),
+                functools.partial(
+                    perceive_frame, cross_check=self.cell.cross_check, robot=self.cell.robot()
+                ),
                 self.cell.perceiver,
                 self.cell.monitor,
                 self.ticket.frame,

@@ -225,7 +225,7 @@ class RobotStep(StepBehaviour):
 
     def begin(self) -> None:
         cfg = self.cell.config.skills
-        target = BoxTarget.of(self.board.scene.box(self.step.box))
+        target = BoxTarget.of(self.board.scene.box(self.step.box), self.cell.config.skills.motion)
         if self.step.action == "hold":
             self.skill = stabilise_skill(self.cell.fx, target, cfg)
         elif self.board.holding.get("robot") == self.step.box:

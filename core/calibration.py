@@ -57,7 +57,7 @@ class Calibration:
     intrinsics: Intrinsics = field(default_factory=Intrinsics)
     T_shelf_base: tuple[tuple[float, ...], ...] = (
         (1.0, 0.0, 0.0, 0.5),
-        (0.0, 1.0, 0.0, -0.85),
+        (0.0, 1.0, 0.0, -0.95),
         (0.0, 0.0, 1.0, 0.40),
         (0.0, 0.0, 0.0, 1.0),
     )

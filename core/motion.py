@@ -8,6 +8,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from core.scene import Box
+
 Position = tuple[float, float, float]
 
 
@@ -27,6 +29,10 @@ class ExtractMotion:
     #: A box hangs behind the cup by its depth: a deep one is carried further out, so
     #: that its centre is released at least this far in front of the shelf (the tote).
     drop_clear_y_m: float = -0.28
+    #: The cup grips the front face at most this far below the box's top (else at its
+    #: centre): when what looks like one tall box is two boxes of one colour stacked
+    #: flush, the cup then takes the upper one.
+    grip_below_top_m: float = 0.06
 
     def __post_init__(self) -> None:
         for name in ("approach_m", "guard_m", "approach_speed_mps", "pull_margin_m"):
@@ -34,6 +40,11 @@ class ExtractMotion:
                 raise ValueError(f"ExtractMotion.{name} must be > 0, got {getattr(self, name)!r}")
         if not self.guard_m < self.approach_m:
             raise ValueError("ExtractMotion.guard_m must be less than approach_m")
+
+    def grip_point(self, box: Box) -> Position:
+        """Where on ``box``'s front face the cup grips (shelf frame)."""
+        z = max(box.position[2], box.top_z - self.grip_below_top_m)
+        return (box.position[0], box.extent_y()[0], z)
 
     def drop_point(self, depth_m: float) -> Position:
         """Where the cup releases a box ``depth_m`` deep: the drop zone, or further out

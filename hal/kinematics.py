@@ -106,7 +106,7 @@ def _jacobian(frames: list[Vec]) -> Vec:
 class ArmModel:
     """Where the arm's base is (shelf frame) and its limits."""
 
-    base_m: tuple[float, float, float] = (0.5, -0.85, 0.40)
+    base_m: tuple[float, float, float] = (0.5, -0.95, 0.40)
     joint_speed_deg_s: tuple[float, ...] = H2515_JOINT_SPEED_DEG_S
     tcp_speed_cap_mps: float = 0.25
 
@@ -252,15 +252,19 @@ def matrix_to_quat(R: Vec) -> tuple[float, float, float, float]:
 #: Tool pointing into the shelf (+y): the orientation for suction on a front face.
 TOOL_INTO_SHELF = matrix_to_quat(np.array([[1.0, 0, 0], [0, 0, 1.0], [0, -1.0, 0]]))
 
-#: Home of the H2515 here: folded in front of the shelf, tool pointing into it.
-H2515_HOME_Q_DEG = (90.0, -31.1, 174.9, 0.0, -143.8, 90.0)
+#: Home of the H2515 here: parked at the drop zone (the cup at (1.15, -0.40, 0.45), tool
+#: pointing into the shelf), to the right of the shelf and below the camera's view, so
+#: that the camera sees the whole shelf while the arm waits. (Folded in front of the
+#: shelf, as before, the arm hid the middle of the lowest boards from the camera.) The
+#: base stands 9 cm in front of the camera, below it: the shoulder is out of its view.
+H2515_HOME_Q_DEG = (22.6, -66.6, 123.1, 70.9, -77.8, 58.6)
 
 
 @dataclass(frozen=True, kw_only=True)
 class ArmSpec:
     """An arm as the planner needs it. Units in the names; ``base_m`` in the shelf frame."""
 
-    base_m: tuple[float, float, float] = (0.5, -0.85, 0.40)
+    base_m: tuple[float, float, float] = (0.5, -0.95, 0.40)
     joint_speed_deg_s: tuple[float, ...] = H2515_JOINT_SPEED_DEG_S
     tcp_speed_cap_mps: float = 0.25
     home_q_deg: tuple[float, ...] = H2515_HOME_Q_DEG
@@ -275,3 +279,41 @@ class ArmSpec:
             joint_speed_deg_s=self.joint_speed_deg_s,
             tcp_speed_cap_mps=self.tcp_speed_cap_mps,
         )
+
+
+@dataclass(frozen=True)
+class Capsule:
+    """One link of the arm as a capsule: its axis from ``p0_m`` to ``p1_m``, its radius."""
+
+    name: str
+    p0_m: Vec
+    p1_m: Vec
+    radius_m: float
+
+
+#: The suction cup's length at the end of the tool (the part that may touch a face).
+CUP_LENGTH_M = 0.04
+#: The H2515's links as capsules between joint frames of the model (index into
+#: ArmModel.frames): roughly its housing's dimensions.
+_LINKS = (
+    ("column", 0, 1, 0.090),
+    ("upper arm", 1, 2, 0.075),
+    ("forearm", 3, 4, 0.060),
+    ("wrist", 5, 6, 0.045),
+)
+
+
+def link_capsules(frames: list[Vec]) -> list[Capsule]:
+    """The arm's links (and the cup) as capsules, for frames from :meth:`ArmModel.frames`
+    (or those frames moved by a calibration error): what the camera sees of the arm and
+    what may collide."""
+    out = []
+    tcp = frames[-1]
+    cup_start = tcp[:3, 3] - tcp[:3, 2] * CUP_LENGTH_M
+    for name, i, j, r in _LINKS:
+        p0, p1 = frames[i][:3, 3], frames[j][:3, 3]
+        if name == "wrist":  # its rounded end stops where the cup begins
+            p1 = cup_start - tcp[:3, 2] * r
+        out.append(Capsule(name, p0.copy(), p1.copy(), r))
+    out.append(Capsule("cup", cup_start, tcp[:3, 3].copy(), 0.025))
+    return out

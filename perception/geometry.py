@@ -7,10 +7,13 @@ point runs, and ray casting through pixels.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
 import numpy.typing as npt
 
 from core.frames import Frame
+from hal.kinematics import Capsule
 from perception.errors import FrameError
 
 FloatArray = npt.NDArray[np.float64]
@@ -82,3 +85,27 @@ def mask_bbox(mask: npt.NDArray[np.bool_]) -> tuple[int, int, int, int] | None:
         return None
     cols = np.flatnonzero(mask[rows[0] : rows[-1] + 1].any(axis=0))
     return int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+
+
+def capsule_mask(
+    frame: Frame, capsules: Sequence[Capsule], margin_px: int = 6
+) -> npt.NDArray[np.bool_]:
+    """Pixels of this frame where the capsules (shelf frame) are seen, grown by
+    ``margin_px``: the robot's own silhouette from its joint state and calibration."""
+    import cv2
+
+    k = frame.intrinsics
+    mask = np.zeros((k.height, k.width), np.uint8)
+    T = np.linalg.inv(np.asarray(frame.T_shelf_cam, dtype=np.float64))
+    for c in capsules:
+        n = max(2, int(np.linalg.norm(c.p1_m - c.p0_m) / 0.02) + 1)
+        pts = np.linspace(c.p0_m, c.p1_m, n) @ T[:3, :3].T + T[:3, 3]
+        pts = pts[pts[:, 2] > 0.05]
+        if not len(pts):
+            continue
+        uv = k.project_points(pts)
+        radii = k.fx * c.radius_m / pts[:, 2] + margin_px
+        for (u, v), r in zip(uv, radii, strict=True):
+            if -r <= u < k.width + r and -r <= v < k.height + r:
+                cv2.circle(mask, (round(float(u)), round(float(v))), int(np.ceil(r)), 1, -1)
+    return mask.astype(bool)

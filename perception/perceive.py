@@ -14,20 +14,30 @@ from __future__ import annotations
 import math
 import threading
 import time
+from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
 import cv2
 import numpy as np
+import numpy.typing as npt
 from scipy.optimize import linear_sum_assignment
 
 from core.contacts import Issue, check_settled
 from core.frames import Frame
 from core.repair import Repair, infer_hidden_supports, repair_scene
 from core.scene import BOUNDS_TOL_M, Box, Scene, Shelf
+from hal.kinematics import Capsule
 from perception.errors import ConfigError
 from perception.features import FaceMeasurement, FeatureConfig, _depth, lab_image, measure_box
-from perception.geometry import FloatArray, check_frame, mask_bbox, project, shelf_points
+from perception.geometry import (
+    FloatArray,
+    capsule_mask,
+    check_frame,
+    mask_bbox,
+    project,
+    shelf_points,
+)
 from perception.pointing import PointingConfig, PointingMethod, PointingResult, point_target
 from perception.segment import (
     Detection,
@@ -163,18 +173,24 @@ class Perceiver:
         held: frozenset[int] = frozenset(),
         *,
         cross_check: bool = False,
+        robot: Sequence[Capsule] = (),
     ) -> Perception:
         """The scene in this frame; ids follow ``previous`` where boxes match by position.
 
         ``held``: ids (of ``previous``) of boxes a cup or a hand holds, which need no
         support under them. ``cross_check``: segment with the geometric (depth)
         segmenter instead of the configured one, for when the configured one's scene
-        proved wrong (it could not stand in the twin).
+        proved wrong (it could not stand in the twin). ``robot``: the arm's links
+        (shelf frame) as its joint state puts them: what is seen there is the robot
+        itself, not a box or a person's arm (boxes it hides are kept from
+        ``previous`` as behind any other occluder).
         """
         check_frame(frame)
         t0 = time.perf_counter()
         with self._lock:
             dets = (self._depth_arm if cross_check else self.segmenter).segment(frame)
+        if robot:
+            dets = _not_the_robot(dets, capsule_mask(frame, robot))
         t1 = time.perf_counter()
         result = self.from_detections(frame, dets, previous, held)
         if cross_check:
@@ -304,6 +320,13 @@ class Perceiver:
             config=self.config.pointing,
             method=method,
         )
+
+
+def _not_the_robot(dets: list[Detection], robot: npt.NDArray[np.bool_]) -> list[Detection]:
+    """Detections that are not mostly the robot's own silhouette."""
+    if not robot.any():
+        return dets
+    return [d for d in dets if (d.mask & robot).sum() <= 0.5 * max(1, d.area_px)]
 
 
 def _mask_nms(dets: list[Detection], max_covered: float = 0.5) -> list[Detection]:

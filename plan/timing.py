@@ -61,7 +61,7 @@ def robot_extract_s(box: Box, config: TimingConfig | None = None) -> float | Non
     q = model.ik(_pose(drop), np.radians(cfg.arm.home_q_deg))
     if q is None:
         return None
-    face = np.array([box.position[0], box.extent_y()[0], box.position[2]])
+    face = np.array(motion.grip_point(box))
     waypoints = [
         (face - np.array([0.0, motion.approach_m, 0.0]), cap),
         (face - np.array([0.0, motion.guard_m, 0.0]), cap),

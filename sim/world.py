@@ -107,6 +107,8 @@ class ShelfWorld:
         self.time_s = 0.0
         self._bodies: dict[int, int] = {}  # box id -> body id
         self._boxes: dict[int, Box] = {}
+        self.floor_body = -1
+        #: Static bodies: boards, side and top panels, the floor, the wall behind.
         self.shelf_bodies: list[int] = self._build_shelf()
 
     @classmethod
@@ -167,11 +169,10 @@ class ShelfWorld:
             )
         )
         # The floor the shelf stands on: boxes that fall off the shelf land and lie still.
-        bodies.append(
-            self._static_box(
-                (1.5, 1.5, t / 2), (s.width / 2, s.depth / 2, FLOOR_Z_M - t / 2), FLOOR_RGB
-            )
+        self.floor_body = self._static_box(
+            (1.5, 1.5, t / 2), (s.width / 2, s.depth / 2, FLOOR_Z_M - t / 2), FLOOR_RGB
         )
+        bodies.append(self.floor_body)
         # The warehouse wall behind the shelf: only seen by the camera, never touched.
         wall = self.client.createVisualShape(
             pybullet.GEOM_BOX, halfExtents=(1.2, 0.01, 1.3), rgbaColor=(*WALL_RGB, 1)

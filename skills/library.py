@@ -55,13 +55,11 @@ class BoxTarget:
     size_m: Position = field(default=(0.0, 0.0, 0.0))
 
     @classmethod
-    def of(cls, box: Box, grip_below_top_m: float = 0.06) -> BoxTarget:
-        """The target on the box's front face, near its top (at most ``grip_below_top_m``
-        below the top edge, else the centre): when what looks like one tall box is two
-        boxes of one colour stacked flush, the cup then takes the upper one."""
-        y_front = box.extent_y()[0]
-        z = max(box.position[2], box.top_z - grip_below_top_m)
-        return cls(box.id, (box.position[0], y_front, z), box.size[1], box.size)
+    def of(cls, box: Box, motion: ExtractMotion | None = None) -> BoxTarget:
+        """The target on the box's front face where the motion grips it (near its top,
+        ExtractMotion.grip_point)."""
+        face = (motion or ExtractMotion()).grip_point(box)
+        return cls(box.id, face, box.size[1], box.size)
 
 
 def _offset(p: Position, dy: float) -> Position:

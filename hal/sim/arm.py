@@ -23,24 +23,28 @@ from hal.kinematics import (
     TOOL_INTO_SHELF,
     ArmModel,
     ArmSpec,
+    Capsule,
     Profile,
     Vec,
     interp_pose,
     joint_move_path,
     linear_move_path,
+    link_capsules,
     matrix_to_quat,
     quat_to_matrix,
 )
 from hal.lifecycle import State
+from hal.sim.arm_body import ArmBody
 from hal.sim.runtime import SimRuntime
 from hal.types import ArmState
+from sim.world import FLOOR_Z_M
 
 
 @dataclass(frozen=True, kw_only=True)
 class SimArmConfig:
     """Simulated arm. Speeds in the names' units; the cap is the collaborative TCP limit."""
 
-    base_m: tuple[float, float, float] = (0.5, -0.85, 0.40)
+    base_m: tuple[float, float, float] = (0.5, -0.95, 0.40)
     joint_speed_deg_s: tuple[float, ...] = H2515_JOINT_SPEED_DEG_S
     tcp_speed_cap_mps: float = 0.25
     home_q_deg: tuple[float, ...] = H2515_HOME_Q_DEG
@@ -54,6 +58,11 @@ class SimArmConfig:
     #: ``base_m`` (the simulated truth stays ``base_m``; the error settings then do not
     #: apply). Its rotation must be within 1 degree of none (the model has no base tilt).
     calibrated_T_shelf_base: tuple[tuple[float, ...], ...] | None = None
+    #: The arm has a body in the world: its links are drawn for the camera and a link
+    #: that runs into a box, the shelf or the floor stops the arm (ProtectiveStop), as
+    #: a real controller's collision detection does. Checked every this many steps.
+    body: bool = True
+    collision_check_every_steps: int = 12
     protective_stop_after_motions: int | None = None
     faults: FaultConfig = field(default_factory=FaultConfig)
 
@@ -79,6 +88,8 @@ class SimArmConfig:
                     "calibrated_T_shelf_base turns the base by more than 1 degree: the "
                     "simulated arm's model has no base rotation"
                 )
+        if self.collision_check_every_steps < 1:
+            raise ConfigError("collision_check_every_steps must be >= 1")
         n = self.protective_stop_after_motions
         if n is not None and n < 0:
             raise ConfigError("protective_stop_after_motions must be >= 0")
@@ -127,7 +138,7 @@ class _Motion:
 
 
 class SimArm(Arm):
-    """A kinematic arm on the simulated cell (not rendered, does not collide)."""
+    """A kinematic arm on the simulated cell, drawn for the camera and stopped by collisions."""
 
     needs = ("runtime",)
     simulated = True
@@ -151,8 +162,27 @@ class SimArm(Arm):
         self._next_id = 1
         self._motions_done = 0
         self._latch = FaultLatch()
+        self._body: ArmBody | None = None
+        self._steps = 0
 
     # --- lifecycle -----------------------------------------------------
+    def _on_configure(self) -> None:
+        if not self.config.body:
+            return
+        with self.runtime.lock:
+            capsules = self.capsules_at(self.runtime.time_s)
+            self._body = ArmBody(self.runtime.world, capsules, FLOOR_Z_M)
+            self.runtime.robot_bodies.update(self._body.all_bodies)
+            self.runtime.add_hook(self._on_step)
+
+    def _on_cleanup(self) -> None:
+        with self.runtime.lock:
+            self.runtime.remove_hook(self._on_step)
+            if self._body is not None:
+                self.runtime.robot_bodies.difference_update(self._body.all_bodies)
+                self._body.remove()
+                self._body = None
+
     def _on_deactivate(self) -> None:
         self._halt(self.runtime.clock.now())
 
@@ -180,6 +210,13 @@ class SimArm(Arm):
                 motion_id=self._next_id - 1,
                 fault=self._latch.name,
             )
+
+    def capsules_at(self, t: float) -> list[Capsule]:
+        """The arm's links where they truly are at clock time ``t``."""
+        with self._lock:
+            m = self._motion
+            q = self._q if m is None else m.q_at(min(t, m.stop_at_s or t))
+            return link_capsules([self.T_error @ F for F in self.model.frames(q)])
 
     def tcp_at(self, t: float) -> Vec:
         """Where the TCP truly is at clock time ``t`` (the suction cup, each physics step)."""
@@ -279,6 +316,21 @@ class SimArm(Arm):
             self._q = m.qs[-1].copy()
             self._motion = None
         return t
+
+    def _on_step(self, t: float) -> None:
+        """Each physics step: the links follow the arm; every few steps, collisions."""
+        body = self._body
+        if body is None:
+            return
+        body.place(self.capsules_at(t))
+        self._steps += 1
+        if self._steps % self.config.collision_check_every_steps:
+            return
+        contacts = body.new_contacts()
+        if contacts and self._motion is not None:
+            self._halt(t)
+            link, what = contacts[0]
+            self._latch.set(ProtectiveStop(f"arm: collision: the {link} ran into {what}"))
 
     def _halt(self, t: float) -> None:
         m = self._motion

@@ -26,6 +26,8 @@ from sim.camera import render
 
 #: Segmentation value for pixels of the person's pointing arm.
 ARM_SEGMENT = -2
+#: Segmentation value for pixels of the robot arm.
+ROBOT_SEGMENT = -3
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -176,6 +178,8 @@ class SimCamera(RGBDCamera):
             out[seg == body] = box_id
         for body in self.runtime.overlay_bodies:
             out[seg == body] = ARM_SEGMENT
+        for body in self.runtime.robot_bodies:
+            out[seg == body] = ROBOT_SEGMENT
         return out
 
     def _noisy(self, depth: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:

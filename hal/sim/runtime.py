@@ -48,6 +48,8 @@ class SimRuntime:
         self._hooks: list[StepHook] = []
         #: Bodies that are not boxes but are seen by the camera (the person's arm).
         self.overlay_bodies: set[int] = set()
+        #: The robot arm's bodies (links, pedestal): seen by the camera too.
+        self.robot_bodies: set[int] = set()
         self._t0 = clock.now()
         #: Every box that left the shelf, in order (ground truth for benchmarks).
         self.departures: list[Departure] = []

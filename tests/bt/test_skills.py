@@ -6,8 +6,10 @@ from collections.abc import Iterator
 
 import pytest
 
+from core.frames import Pose
 from core.scene import Scene
 from hal.factory import DeviceSpec, Rig, RigConfig, create_rig
+from hal.kinematics import TOOL_INTO_SHELF
 from sim.generator import generate_scene
 from skills import (
     BoxTarget,
@@ -58,15 +60,23 @@ def test_extract_skill_takes_the_box_to_the_drop_zone(rig: Rig, scene: Scene) ->
 
 def test_an_empty_cup_at_the_drop_zone_stows_without_going_home(rig: Rig, scene: Scene) -> None:
     fx = Effectors(rig.arm, rig.suction)
-    # At home (a fresh cell) an empty cup's stow is the move home.
-    assert [p.name for p in stow_skill(fx).phases] == ["home"]
+    # Home is at the drop zone: at home (a fresh cell) an empty cup's stow is nothing.
+    assert stow_skill(fx).phases == []
     taken = _run(rig, extract_skill(fx, BoxTarget.of(scene.box(_top(scene)))))
-    assert taken.status is Status.SUCCESS
+    assert taken.status is Status.SUCCESS, taken.reason
     at_drop = rig.arm.state().tcp.position_m
     stow = stow_skill(fx)
-    assert stow.phases == []
+    assert stow.phases == []  # every extraction ends at the drop zone
     assert _run(rig, stow).status is Status.SUCCESS
     assert rig.arm.state().tcp.position_m == pytest.approx(at_drop, abs=1e-3)
+    # Anywhere else an empty cup's stow is the move home.
+    rig.arm.move_linear(Pose((0.5, -0.5, 0.8), TOOL_INTO_SHELF))
+    while rig.arm.state().moving:
+        rig.clock.advance(0.1)  # type: ignore[attr-defined]
+    away = stow_skill(fx)
+    assert [p.name for p in away.phases] == ["home"]
+    assert _run(rig, away).status is Status.SUCCESS
+    assert stow_skill(fx).phases == []
 
 
 def test_extract_skill_fails_with_a_reason_when_no_box_is_at_the_face(
@@ -104,13 +114,9 @@ def test_stabilise_skill_ends_holding_the_box(rig: Rig, scene: Scene) -> None:
 def test_cancel_stops_the_arm_at_once_and_keeps_the_vacuum(rig: Rig, scene: Scene) -> None:
     skill = extract_skill(Effectors(rig.arm, rig.suction), BoxTarget.of(scene.box(_top(scene))))
     skill.start()
-    for _ in range(40):  # into the pull-out, the arm moving
-        skill.poll()
-        rig.clock.advance(0.1)  # type: ignore[attr-defined]
-    for _ in range(50):
-        if rig.arm.state().moving:
+    for _ in range(400):  # into the pull-out, the arm moving
+        if skill.poll().phase == "pull out" and rig.arm.state().moving:
             break
-        skill.poll()
         rig.clock.advance(0.1)  # type: ignore[attr-defined]
     assert rig.arm.state().moving
     skill.cancel()

@@ -7,7 +7,7 @@ import pytest
 
 from core.frames import Pose
 from hal.clock import SimClock
-from hal.errors import FrameDropped, TaskRefused, UnreachableError
+from hal.errors import FrameDropped, ProtectiveStop, TaskRefused, UnreachableError
 from hal.kinematics import TOOL_INTO_SHELF
 from hal.sim.arm import SimArm, SimArmConfig
 from hal.sim.camera import ARM_SEGMENT, DepthNoiseConfig, SimCamera, SimCameraConfig
@@ -249,3 +249,56 @@ def test_the_simulated_cup_goes_where_the_true_base_puts_it(runtime: SimRuntime)
     with SimArm(exact, runtime) as arm:
         reported = np.asarray(arm.state().tcp.position_m)
         assert np.allclose(arm.tcp_at(runtime.clock.now())[:3, 3], reported)
+
+
+def test_the_arm_is_drawn_for_the_camera(runtime: SimRuntime, clock: SimClock) -> None:
+    from hal.sim.camera import ROBOT_SEGMENT
+
+    with (
+        SimArm(SimArmConfig(), runtime) as arm,
+        SimCamera(SimCameraConfig(), runtime) as cam,
+    ):
+        cam.read()
+        parked = int((cam.truth() == ROBOT_SEGMENT).sum())
+        box = runtime.world.pose(3).position_m  # the box on top of box 1
+        arm.move_linear(Pose((box[0], box[1] - 0.3, box[2]), TOOL_INTO_SHELF))
+        _wait(arm, clock)
+        cam.read()
+        reaching = int((cam.truth() == ROBOT_SEGMENT).sum())
+    assert parked == 0  # home is out of the camera's view
+    assert reaching > 2000
+
+
+def test_a_link_that_runs_into_a_box_stops_the_arm_with_a_protective_stop(
+    runtime: SimRuntime, clock: SimClock
+) -> None:
+    with SimArm(SimArmConfig(), runtime) as arm:
+        box = runtime.world.pose(2).position_m
+        arm.move_linear(Pose((box[0], box[1] - 0.3, box[2]), TOOL_INTO_SHELF))
+        _wait(arm, clock)
+        assert arm.state().fault is None
+        # Straight on through the box: the wrist runs into it.
+        arm.move_linear(Pose((box[0], box[1] + 0.12, box[2]), TOOL_INTO_SHELF))
+        _wait(arm, clock)
+        st = arm.state()
+        assert st.fault == "ProtectiveStop"
+        with pytest.raises(ProtectiveStop, match="collision: the wrist ran into box 2"):
+            arm.check()
+        assert st.tcp.position_m[1] < box[1] + 0.05  # stopped on the way in
+        arm.reset_fault()
+        home = arm.home_pose()
+        arm.move_linear(Pose((box[0], box[1] - 0.4, box[2]), TOOL_INTO_SHELF))
+        _wait(arm, clock)
+        assert arm.state().fault is None  # backing out of a known contact is no new one
+        assert home is not None
+
+
+def test_an_arm_without_a_body_is_neither_drawn_nor_stopped(
+    runtime: SimRuntime, clock: SimClock
+) -> None:
+    with SimArm(SimArmConfig(body=False), runtime) as arm:
+        assert not runtime.robot_bodies
+        box = runtime.world.pose(2).position_m
+        arm.move_linear(Pose((box[0], box[1] + 0.12, box[2]), TOOL_INTO_SHELF))
+        _wait(arm, clock)
+        assert arm.state().fault is None

@@ -11,9 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from core.frames import Frame
+from core.frames import Frame, Pose
 from core.scene import Box, Scene
+from hal.clock import SimClock
 from hal.factory import Rig, RigConfig, create_rig
+from hal.kinematics import TOOL_INTO_SHELF, link_capsules
 from hal.sim.camera import ARM_SEGMENT, SimCamera
 from hal.sim.operator import SimOperator
 from perception.dataset import yolo_label_lines
@@ -368,3 +370,29 @@ def test_a_deep_overlap_up_to_half_the_thinner_box_is_split_at_the_seam() -> Non
     # Beyond half the thinner box it is not a seam: left to the generic repair.
     _, notes = _split_seams(Scene(boxes=(lower, upper, top)), 0.03, 0.2)
     assert 2 not in [n.box_id for n in notes]
+
+
+def test_the_robots_own_silhouette_is_where_the_camera_sees_the_arm() -> None:
+    from hal.sim.camera import ROBOT_SEGMENT
+    from perception.geometry import capsule_mask
+    from sim.generator import generate_scene
+
+    scene = generate_scene(3, 8)
+    top = max(scene.boxes, key=lambda b: b.top_z)
+    with create_rig(RigConfig(), scene=scene) as rig:
+        arm, cam = rig.arm, rig.camera
+        assert isinstance(cam, SimCamera)
+        arm.move_linear(
+            Pose((top.position[0], top.extent_y()[0] - 0.15, top.position[2]), TOOL_INTO_SHELF)
+        )
+        clock = rig.clock
+        assert isinstance(clock, SimClock)
+        while arm.state().moving:
+            clock.advance(0.1)
+        frame = cam.read()
+        seen = cam.truth() == ROBOT_SEGMENT
+        q = np.asarray(arm.state().q_rad)
+        mask = capsule_mask(frame, link_capsules(arm.spec().model().frames(q)))
+    assert seen.sum() > 2000
+    assert (seen & mask).sum() >= 0.97 * seen.sum()  # the silhouette covers what is seen
+    assert mask.sum() <= 2.0 * seen.sum()  # and not much more

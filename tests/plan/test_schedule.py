@@ -139,8 +139,7 @@ def test_robot_times_are_what_the_extract_skill_takes() -> None:
         rig.arm.move_linear(Pose(cfg.motion.drop_point(box.size[1]), TOOL_INTO_SHELF))
         while rig.arm.state().moving:
             clock.advance(cfg.tick_s)
-        # The target is where the skill grips (near the face's top); the time model
-        # uses the face centre: same travel within a few centimetres.
+        # The target is where the skill grips (near the face's top), as the time model.
         skill = extract_skill(Effectors(rig.arm, rig.suction), BoxTarget.of(box))
         t0 = clock.now()
         skill.start()
