@@ -21,12 +21,17 @@ import numpy as np
 import numpy.typing as npt
 from scipy.optimize import linear_sum_assignment
 
+from core.frames import Pose
+from core.motion import ExtractMotion
 from core.scene import Scene
-from hal.factory import DeviceSpec, RigConfig, create_rig
+from hal.clock import SimClock
+from hal.errors import HalError
+from hal.factory import DeviceSpec, Rig, RigConfig, create_rig
+from hal.kinematics import TOOL_INTO_SHELF, link_capsules
 from hal.sim.camera import ARM_SEGMENT, SimCamera
 from hal.sim.operator import SimOperator
 from perception.dataset import TRAIN_FIRST_SEED
-from perception.perceive import Perceiver, PerceptionConfig
+from perception.perceive import Perceiver, Perception, PerceptionConfig
 from perception.segment import Detection
 from sim.generator import generate_scene
 
@@ -60,6 +65,12 @@ class _Acc:
     still_frames: int = 0
     repairs: int = 0
     issues: int = 0
+    #: Frames with the robot arm reaching toward a box, perceived after a clear look.
+    robot_frames: int = 0
+    robot_truth_boxes: int = 0
+    robot_matched: int = 0
+    robot_centre_mm: list[float] = field(default_factory=list)
+    robot_false_pointing: int = 0
 
 
 def _match_det(
@@ -258,6 +269,9 @@ def evaluate(  # noqa: PLR0915 - one measurement loop, read top to bottom
                             outcome = "wrong_ambiguous" if r.ambiguous else "wrong"
                         acc.pointing[method].append(outcome)
                 person.point_at(None)
+            _with_the_robot_in_view(
+                rig, truth_scene, perceivers=perceivers, results=results, accs=accs, rng=rng
+            )
         if progress is not None:
             progress(w + 1, worlds)
     out: dict[str, Any] = {
@@ -308,10 +322,66 @@ def evaluate(  # noqa: PLR0915 - one measurement loop, read top to bottom
             },
             "false_pointing_without_arm": acc.false_pointing,
             "frames_without_arm": acc.still_frames,
+            "robot_in_view": {
+                "frames": acc.robot_frames,
+                "truth_boxes": acc.robot_truth_boxes,
+                "matched_boxes": acc.robot_matched,
+                "centroid_err_mm": {
+                    "median": _pct(acc.robot_centre_mm, 50),
+                    "p95": _pct(acc.robot_centre_mm, 95),
+                },
+                "false_pointing": acc.robot_false_pointing,
+            },
             "repairs": acc.repairs,
             "issues_after_repair": acc.issues,
         }
     return out
+
+
+def _with_the_robot_in_view(
+    rig: Rig,
+    truth_scene: Scene,
+    *,
+    perceivers: dict[str, Perceiver],
+    results: dict[str, Perception],
+    accs: dict[str, _Acc],
+    rng: np.random.Generator,
+) -> None:
+    """The arm reaches to 10 cm in front of a random box; each perceiver looks again with
+    its clear look as the previous scene and the robot's silhouette from its joint
+    state, as the cell does. Boxes found, their centroids, and the robot taken for a
+    pointing person."""
+    box = truth_scene.box(int(rng.choice(truth_scene.ids())))
+    grip = ExtractMotion().grip_point(box)
+    try:
+        rig.arm.move_linear(Pose((grip[0], grip[1] - 0.10, grip[2]), TOOL_INTO_SHELF))
+    except HalError:
+        return  # out of reach: the robot would not go there
+    clock = rig.clock
+    assert isinstance(clock, SimClock)
+    while rig.arm.state().moving:
+        clock.advance(0.1)
+    if rig.arm.state().fault is not None:
+        rig.arm.reset_fault()
+        return
+    frame = rig.camera.read()
+    q = np.asarray(rig.arm.state().q_rad, dtype=np.float64)
+    robot = link_capsules(rig.arm.spec().model().frames(q))
+    for name, perceiver in perceivers.items():
+        acc = accs[name]
+        res = perceiver.perceive(frame, previous=results[name].scene, robot=robot)
+        acc.robot_frames += 1
+        acc.robot_truth_boxes += len(truth_scene.boxes)
+        pairs = _match_boxes(res.scene, truth_scene)
+        acc.robot_matched += len(pairs)
+        for pid, tid in pairs:
+            acc.robot_centre_mm.append(
+                math.dist(res.scene.box(pid).position, truth_scene.box(tid).position) * 1e3
+            )
+        acc.robot_false_pointing += int(perceiver.point(frame, res).pointing)
+    rig.arm.move_joint(rig.arm.spec().home_q_rad)
+    while rig.arm.state().moving:
+        clock.advance(0.1)
 
 
 def default_perceivers(names: Sequence[str]) -> dict[str, Perceiver]:

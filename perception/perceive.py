@@ -189,10 +189,11 @@ class Perceiver:
         t0 = time.perf_counter()
         with self._lock:
             dets = (self._depth_arm if cross_check else self.segmenter).segment(frame)
-        if robot:
-            dets = _not_the_robot(dets, capsule_mask(frame, robot))
+        robot_mask = capsule_mask(frame, robot) if robot else None
+        if robot_mask is not None:
+            dets = _not_the_robot(dets, robot_mask)
         t1 = time.perf_counter()
-        result = self.from_detections(frame, dets, previous, held)
+        result = self.from_detections(frame, dets, previous, held, robot_mask=robot_mask)
         if cross_check:
             result = replace(result, segmenter=self._depth_arm.name)
         t2 = time.perf_counter()
@@ -206,8 +207,13 @@ class Perceiver:
         dets: list[Detection],
         previous: Scene | None = None,
         held: frozenset[int] = frozenset(),
+        *,
+        robot_mask: npt.NDArray[np.bool_] | None = None,
     ) -> Perception:
-        """The scene from given instance masks (any segmenter, or ground truth in tests)."""
+        """The scene from given instance masks (any segmenter, or ground truth in tests).
+
+        ``robot_mask``: the robot's own silhouette; an arm found there is not a person's.
+        """
         cfg = self.config
         shelf = cfg.shelf
         points = shelf_points(frame)
@@ -218,6 +224,8 @@ class Perceiver:
         arm = max(arms, key=lambda d: d.area_px) if arms else None
         if cfg.arm_source == "depth" or (arm is None and cfg.arm_source == "auto"):
             arm = self._depth_arm.detect_arm(frame, points)
+        if arm is not None and robot_mask is not None:
+            arm = _without_the_robot(arm, robot_mask)
         measured = self._measure_faces(frame, points, lab, _mask_nms(box_dets), arm)
         boxes = [_to_box(i + 1, m, shelf) for i, (m, _) in enumerate(measured)]
         order = _reading_order(boxes)
@@ -320,6 +328,15 @@ class Perceiver:
             config=self.config.pointing,
             method=method,
         )
+
+
+def _without_the_robot(arm: Detection, robot: npt.NDArray[np.bool_]) -> Detection | None:
+    """A person's arm, with what the robot's silhouette covers taken out: None when it
+    was mostly the robot (what is left is too small to be an arm)."""
+    rest = arm.mask & ~robot
+    if rest.sum() < 0.5 * arm.area_px:
+        return None
+    return replace(arm, mask=rest)
 
 
 def _not_the_robot(dets: list[Detection], robot: npt.NDArray[np.bool_]) -> list[Detection]:
