@@ -251,8 +251,8 @@ class MotionMonitor:
     The reference is the depth at each box's face region in the frame of the last
     verified perception; a later frame whose median depth there differs by more
     than ``threshold_m`` (or whose region lost most of its depth) flags the box.
-    Regions of boxes being worked on are skipped. The robot arm is not drawn in the
-    simulated camera; on a real cell the arm's silhouette would need masking too.
+    Regions of boxes being worked on are skipped. The robot arm in front of a face
+    is nearer than the face: an occluder, not motion.
     """
 
     def __init__(self, threshold_m: float = 0.03) -> None:

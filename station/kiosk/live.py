@@ -443,7 +443,7 @@ def _draw_boxes(img: np.ndarray, frame: Frame, snap: Snapshot) -> None:
 
 
 def _draw_cup(img: np.ndarray, frame: Frame, snap: Snapshot) -> None:
-    """The suction cup as a ring (the simulated camera does not render the arm)."""
+    """The suction cup as a ring, where the arm reports it (the camera shows the arm)."""
     if snap.tcp_m is None:
         return
     uv = project(frame, np.array([snap.tcp_m]))[0]
