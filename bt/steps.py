@@ -22,7 +22,7 @@ from bt.cell import Cell
 from bt.mission import PerceptionRun, face_of, publish_perception
 from core.scene import Scene
 from hal.errors import HalError
-from hal.types import PersonTask
+from hal.types import OperatorState, PersonTask
 from plan.schedule import side_by_side
 from plan.tasks import ExecPlan, Step
 from skills import BoxTarget, extract_skill, stabilise_skill
@@ -305,10 +305,14 @@ class PersonPutsAway(CellBehaviour):
         op = self.cell.rig.operator
         st = op.state()
         if self.task is None:
+            held = self.cell.person_holding  # the tree's own record: asked to hold, done
+            if held is not None and _taken_away(st, held[0]):
+                # A task given before the replan took it away (the person said done).
+                self.cell.held_boxes.discard(held[0])
+                self.cell.person_holding = held = None
             if st.task is not None:
                 self.feedback_message = "waiting for the person to finish their task"
                 return Status.RUNNING
-            held = self.cell.person_holding  # the tree's own record: asked to hold, done
             if held is None:
                 return Status.SUCCESS
             box, at = held
@@ -328,6 +332,12 @@ class PersonPutsAway(CellBehaviour):
             return self.fail("the person could not take away the box they hold")
         self.feedback_message = "the person takes away the box they hold"
         return Status.RUNNING
+
+
+def _taken_away(st: OperatorState, box: int) -> bool:
+    """Whether the last task the person answered done about ``box`` took it away."""
+    done = [a for a in st.answers if a.box_id == box and a.outcome == "done"]
+    return bool(done) and done[-1].kind == "extract"
 
 
 class BuildExecution(CellBehaviour):
