@@ -315,12 +315,15 @@ class SimArm(Arm):
         elif t >= m.t0 + m.duration_s:
             self._q = m.qs[-1].copy()
             self._motion = None
+            if self._body is not None:
+                self._body.place(self.capsules_at(t))
         return t
 
     def _on_step(self, t: float) -> None:
-        """Each physics step: the links follow the arm; every few steps, collisions."""
+        """Each physics step of a motion: the links follow the arm; every few steps,
+        collisions (a still arm's links stay where they are: nothing to do)."""
         body = self._body
-        if body is None:
+        if body is None or self._motion is None:
             return
         body.place(self.capsules_at(t))
         self._steps += 1
@@ -337,3 +340,5 @@ class SimArm(Arm):
         if m is not None:
             self._q = m.q_at(t)
             self._motion = None
+            if self._body is not None:
+                self._body.place(self.capsules_at(t))  # where it stopped
