@@ -8,6 +8,7 @@ motion after ``protective_stop_after_motions`` motions.
 
 from __future__ import annotations
 
+import threading
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -164,6 +165,9 @@ class SimArm(Arm):
         self._latch = FaultLatch()
         self._body: ArmBody | None = None
         self._steps = 0
+        #: Guards the motion and the joint state only; taken last (see _on_step).
+        self._motion_lock = threading.RLock()
+        self._placed_q: Vec = np.full(6, np.nan)
 
     # --- lifecycle -----------------------------------------------------
     def _on_configure(self) -> None:
@@ -213,10 +217,12 @@ class SimArm(Arm):
 
     def capsules_at(self, t: float) -> list[Capsule]:
         """The arm's links where they truly are at clock time ``t``."""
-        with self._lock:
+        return link_capsules([self.T_error @ F for F in self.model.frames(self._q_at(t))])
+
+    def _q_at(self, t: float) -> Vec:
+        with self._motion_lock:
             m = self._motion
-            q = self._q if m is None else m.q_at(min(t, m.stop_at_s or t))
-            return link_capsules([self.T_error @ F for F in self.model.frames(q)])
+            return self._q if m is None else m.q_at(min(t, m.stop_at_s or t))
 
     def tcp_at(self, t: float) -> Vec:
         """Where the TCP truly is at clock time ``t`` (the suction cup, each physics step)."""
@@ -225,7 +231,7 @@ class SimArm(Arm):
 
     def _believed_tcp_at(self, t: float) -> Vec:
         """The TCP transform by the arm's own (calibrated) model: what it reports."""
-        with self._lock:
+        with self._motion_lock:
             m = self._motion
             if m is None:
                 return self.model.fk(self._q)
@@ -297,7 +303,8 @@ class SimArm(Arm):
         m = _Motion(self._next_id, now, profile, qs, poses, stop_at)
         self._next_id += 1
         self._motions_done += 1
-        self._motion = m
+        with self._motion_lock:
+            self._motion = m
         return m.motion_id
 
     def _advance(self) -> float:
@@ -313,32 +320,39 @@ class SimArm(Arm):
                 ProtectiveStop(f"arm: protective stop during motion {m.motion_id} (injected)")
             )
         elif t >= m.t0 + m.duration_s:
-            self._q = m.qs[-1].copy()
-            self._motion = None
-            if self._body is not None:
-                self._body.place(self.capsules_at(t))
+            with self._motion_lock:
+                if self._motion is m:
+                    self._q, self._motion = m.qs[-1].copy(), None
         return t
 
     def _on_step(self, t: float) -> None:
-        """Each physics step of a motion: the links follow the arm; every few steps,
-        collisions (a still arm's links stay where they are: nothing to do)."""
+        """Each physics step (the world's thread, under its lock): the links follow the
+        arm when it moved; every few steps of a motion, collisions.
+
+        Only the motion lock is taken here, never the device's: the device's methods
+        hold their lock while they step the world, so taking it here would deadlock.
+        """
         body = self._body
-        if body is None or self._motion is None:
+        if body is None:
             return
-        body.place(self.capsules_at(t))
+        q = self._q_at(t)
+        moving = self._motion is not None
+        if not moving and np.array_equal(q, self._placed_q):
+            return
+        body.place(link_capsules([self.T_error @ F for F in self.model.frames(q)]))
+        self._placed_q = q
         self._steps += 1
-        if self._steps % self.config.collision_check_every_steps:
+        if not moving or self._steps % self.config.collision_check_every_steps:
             return
         contacts = body.new_contacts()
-        if contacts and self._motion is not None:
+        if contacts:
             self._halt(t)
             link, what = contacts[0]
             self._latch.set(ProtectiveStop(f"arm: collision: the {link} ran into {what}"))
 
     def _halt(self, t: float) -> None:
-        m = self._motion
-        if m is not None:
-            self._q = m.q_at(t)
-            self._motion = None
-            if self._body is not None:
-                self._body.place(self.capsules_at(t))  # where it stopped
+        with self._motion_lock:
+            m = self._motion
+            if m is not None:
+                self._q = m.q_at(t)
+                self._motion = None
