@@ -227,8 +227,8 @@ def solve_camera(
 ) -> Solved:
     """T_shelf_cam from known shelf points (N, 3) seen at pixels (N, 2); N >= 4.
 
-    A PnP solve (OpenCV, iterative after EPnP), with the lens model. The residual is
-    the reprojection error in pixels.
+    A PnP solve (OpenCV: IPPE for points on one plane, else EPnP; then iterative
+    refinement), with the lens model. The residual is the reprojection error in pixels.
     """
     import cv2
 
@@ -251,7 +251,12 @@ def solve_camera(
         dist = np.zeros(5)
     else:
         dist = np.asarray(intrinsics.coeffs, dtype=np.float64)
-    ok, rvec, tvec = cv2.solvePnP(P, uv, K, dist, flags=cv2.SOLVEPNP_EPNP)
+    # Points on one plane (the shelf's front) have an exact solution (IPPE); EPnP's is
+    # poorly conditioned there and the refinement can end in a wrong minimum.
+    spread = np.linalg.svd(P - P.mean(axis=0), compute_uv=False)
+    planar = spread[2] < 1e-6 * max(spread[0], 1e-12)
+    first = cv2.SOLVEPNP_IPPE if planar else cv2.SOLVEPNP_EPNP
+    ok, rvec, tvec = cv2.solvePnP(P, uv, K, dist, flags=first)
     if not ok:
         raise CalibrationError("the camera pose cannot be solved from these points")
     ok, rvec, tvec = cv2.solvePnP(
@@ -294,11 +299,16 @@ def solve_base(shelf_points_m: npt.ArrayLike, base_points_m: npt.ArrayLike) -> S
     return Solved(T=T, rms=float(np.sqrt(np.mean(err**2))), worst=float(err.max()), unit="mm")
 
 
-def shelf_corners(width_m: float, boards_m: Sequence[float], height_m: float) -> FloatArray:
-    """The front corners of each board and of the top panel (shelf frame), left then right:
-    the points `shelfmate calibrate camera` asks for, in this order."""
-    zs = [*boards_m, height_m]
-    return np.array([[x, 0.0, z] for z in zs for x in (0.0, width_m)], dtype=np.float64)
+def shelf_corners(
+    width_m: float, boards_m: Sequence[float], height_m: float, *, side_marks: int = 2
+) -> FloatArray:
+    """Points on the shelf's front plane (shelf frame), left then right at each height:
+    the front corners of each board and of the top panel, and ``side_marks`` marks
+    evenly up the side panels' front edges between the lowest board and the top."""
+    zs = sorted({*boards_m, height_m})
+    lo, hi = zs[0], zs[-1]
+    zs += [lo + (hi - lo) * (i + 1) / (side_marks + 1) for i in range(side_marks)]
+    return np.array([[x, 0.0, z] for z in sorted(zs) for x in (0.0, width_m)], dtype=np.float64)
 
 
 def perturbed(

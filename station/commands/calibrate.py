@@ -4,6 +4,8 @@
   (``{"points": [{"shelf_m": [x, y, z], "px": [u, v]}, ...]}``, at least 4, e.g. the
   front corners of the boards, as :func:`core.calibration.shelf_corners` lists them);
   the intrinsics come from ``--calibration`` (a camera's own) or the default.
+  The shelf's front plane gives them: board and top corners, marks on the side
+  panels' front edges (core.calibration.shelf_corners).
 - ``calibrate arm --points FILE``: T_shelf_base from points the cup touched
   (``{"points": [{"shelf_m": [x, y, z], "tcp_base_m": [x, y, z]}, ...]}``, at least 3).
 - ``--sim``: the same on the simulated cell, with the clicks / touches made there
@@ -30,6 +32,7 @@ from core.calibration import (
     Calibration,
     CalibrationError,
     Solved,
+    as_rows,
     load,
     shelf_corners,
     solve_base,
@@ -143,8 +146,8 @@ def _camera(
         from core.scene import Shelf
 
         k = intrinsics or Intrinsics()
-        shelf = Shelf(boards=(0.0, 0.40, 0.80, 1.20))
-        P = shelf_corners(shelf.width, shelf.boards, shelf.height)
+        shelf = Shelf()  # the simulated cell's shelf
+        P = shelf_corners(shelf.width, shelf.boards, shelf.height, side_marks=3)
         truth = CameraPose().T_shelf_cam()
         p_cam = (np.linalg.inv(truth) @ np.c_[P, np.ones(len(P))].T).T[:, :3]
         rng = np.random.default_rng(args.seed)
@@ -160,7 +163,7 @@ def _camera(
     result = _summary(solved, len(P))
     if truth is not None:
         result["truth_error_mm"], result["truth_error_deg"] = _pose_error(solved.T, truth)
-    start = base or Calibration(T_shelf_cam=_rows(solved.T), intrinsics=k)
+    start = base or Calibration(T_shelf_cam=as_rows(solved.T), intrinsics=k)
     calibration = start.with_camera(solved.T, {"camera_px": solved.rms}, source)
     return result, calibration
 
@@ -186,10 +189,6 @@ def _arm(args: argparse.Namespace, base: Calibration | None) -> tuple[dict[str, 
     result = _summary(solved, len(P))
     if truth is not None:
         result["truth_error_mm"], result["truth_error_deg"] = _pose_error(solved.T, truth)
-    start = base or Calibration(T_shelf_cam=_rows(CameraPose().T_shelf_cam()))
+    start = base or Calibration(T_shelf_cam=as_rows(CameraPose().T_shelf_cam()))
     calibration = start.with_base(solved.T, {"arm_mm": solved.rms}, source)
     return result, calibration
-
-
-def _rows(T: np.ndarray) -> tuple[tuple[float, ...], ...]:
-    return tuple(tuple(float(v) for v in row) for row in T)

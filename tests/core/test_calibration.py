@@ -118,6 +118,17 @@ def test_calibrate_cli_writes_both_parts_and_refuses_bad_points(tmp_path: Path) 
     assert r.returncode == 0, r.stderr
     arm = json.loads(r.stdout)
     assert arm["truth_error_mm"] < 3.0
+    r = subprocess.run(
+        [*cmd, "camera", "--sim", "--seed", "5", "--out", str(tmp_path / "sim.json"), "--json"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        check=False,
+    )
+    assert r.returncode == 0, r.stderr
+    cam = json.loads(r.stdout)
+    assert cam["truth_error_mm"] < 8.0
+    assert cam["truth_error_deg"] < 0.4
     cal = load(out)
     assert np.allclose(cal.T_cam, TRUE_CAM, atol=1e-5)  # the camera part was kept
     assert set(cal.residuals) == {"camera_px", "arm_mm"}
