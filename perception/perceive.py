@@ -304,6 +304,8 @@ class Perceiver:
             )
             if m is None or min(m.width_m, m.height_m) < MIN_BOX_SIDE_M:
                 continue
+            if m.width_m > cfg.shelf.width or m.height_m > cfg.shelf.height:
+                continue  # larger than the shelf: a person or the background, not a box
             if m.face_centre_m[1] < -cfg.max_overhang_m:
                 continue  # in front of the shelf: carried, not standing on it
             if any(_same_face(m, k) for k, _ in measured):
@@ -448,7 +450,9 @@ def _to_box(box_id: int, m: FaceMeasurement, shelf: Shelf) -> Box:
     )
     x0, x1 = box.extent_x()
     if x1 - x0 > shelf.width:
-        w = max(MIN_BOX_SIDE_M, w - (x1 - x0 - shelf.width) - BOUNDS_TOL_M)
+        # The footprint's x extent is w |cos yaw| + d |sin yaw|: narrow w until it fits.
+        c = max(abs(math.cos(math.radians(yaw))), 0.05)
+        w = max(MIN_BOX_SIDE_M, w - (x1 - x0 - shelf.width + BOUNDS_TOL_M) / c)
         box = replace(box, size=(w, d, h))
         x0, x1 = box.extent_x()
     if x0 < 0:

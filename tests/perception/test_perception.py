@@ -396,3 +396,31 @@ def test_the_robots_own_silhouette_is_where_the_camera_sees_the_arm() -> None:
     assert seen.sum() > 2000
     assert (seen & mask).sum() >= 0.97 * seen.sum()  # the silhouette covers what is seen
     assert mask.sum() <= 2.0 * seen.sum()  # and not much more
+
+
+def test_a_measurement_larger_than_the_shelf_or_yawed_across_it_never_breaks_the_scene() -> None:
+    from core.scene import BOUNDS_TOL_M, Shelf
+    from perception.features import FaceMeasurement
+    from perception.perceive import _to_box
+
+    shelf = Shelf()
+    m = FaceMeasurement(
+        centre_m=(1.33, 0.30, 0.50),
+        face_centre_m=(1.33, 0.0, 0.50),
+        width_m=5.718,  # what a person measured as a box once gave
+        depth_m=0.30,
+        height_m=0.16,
+        yaw_deg=-65.3,
+        distance_m=1.0,
+        depth_source="shelf",
+        color="brown",
+        color_delta_e=0.0,
+        label=False,
+        face_px=1000,
+        face_mask=np.zeros((2, 2), bool),
+    )
+    box = _to_box(5, m, shelf)
+    x0, x1 = box.extent_x()
+    assert x0 >= -BOUNDS_TOL_M
+    assert x1 <= shelf.width + BOUNDS_TOL_M
+    Scene(shelf=shelf, boxes=(box,))  # valid: no SceneError
