@@ -125,8 +125,8 @@ class Cell:
         #: The box the person holds for the robot (id, where on its face), kept across
         #: replans so that the person is asked to put it away.
         self.person_holding: tuple[int, tuple[float, float, float]] | None = None
-        #: Perceive with the geometric segmenter for the rest of the task: the
-        #: configured one's scene could not stand in the twin.
+        #: Perceive the next look with the geometric segmenter: the configured one's
+        #: scene could not stand in the twin (a plan that stands turns it off again).
         self.cross_check = False
         self.moved_boxes: list[int] = []
         self.outcome: dict[str, Any] | None = None

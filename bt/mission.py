@@ -515,15 +515,18 @@ class PlanTask(CellBehaviour):
             self.cell.say("unsafe", reason=str(e))
             return self.fail(f"no plan: {e}")
         except UnstableSceneError as e:
-            # What was perceived cannot stand: look again, and with the depth segmenter
-            # (the cross-check) if the configured one made this scene.
+            # What was perceived cannot stand: look again with the other segmenter
+            # (the scene just planned came from the one in use). Neither is always
+            # right: YOLO can split one wide box in two, the depth segmenter can merge
+            # two boxes whose fronts are flush.
             self.bb.replan = True
-            self.cell.cross_check = True
+            self.cell.cross_check = not self.cell.cross_check
             return self.fail(f"the perceived shelf is not stable: {e}")
         except Exception as e:  # noqa: BLE001 - a crashed planner ends the task, not the tree
             self.cell.say("planner_failed")
             return self.fail(f"planner failed: {type(e).__name__}: {e}")
         self.bb.plan = plan
+        self.cell.cross_check = False  # the next look is the configured segmenter's again
         brg, schedule = _plan_json(plan, self.now(), next(self.cell.plan_ids))
         self.cell.outbox.put("/plan/brg", brg)
         self.cell.outbox.put("/plan/schedule", schedule)

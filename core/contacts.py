@@ -78,6 +78,48 @@ def polygon_area(poly: Polygon) -> float:
     )
 
 
+def overlap_polygon(a: Box, b: Box) -> Polygon:
+    """The intersection of two boxes' x-y footprints (empty when they do not overlap)."""
+    return _clip(a.footprint_xy(), b.footprint_xy())
+
+
+def convex_hull(points: Polygon) -> Polygon:
+    """Counter-clockwise convex hull (Andrew's monotone chain)."""
+    pts = sorted(set(points))
+    if len(pts) < 3:
+        return pts
+
+    def turn(o: tuple[float, float], a: tuple[float, float], b: tuple[float, float]) -> float:
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower: Polygon = []
+    upper: Polygon = []
+    for p in pts:
+        while len(lower) >= 2 and turn(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    for p in reversed(pts):
+        while len(upper) >= 2 and turn(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return lower[:-1] + upper[:-1]
+
+
+def inside_convex(p: tuple[float, float], poly: Polygon, margin_m: float = 0.0) -> bool:
+    """``p`` lies in the counter-clockwise convex ``poly``, at least ``margin_m`` inside."""
+    if len(poly) < 3:
+        return False
+    for i in range(len(poly)):
+        a, b = poly[i], poly[(i + 1) % len(poly)]
+        ex, ey = b[0] - a[0], b[1] - a[1]
+        n = math.hypot(ex, ey)
+        if n == 0.0:
+            continue
+        if (ex * (p[1] - a[1]) - ey * (p[0] - a[0])) / n < margin_m:
+            return False
+    return True
+
+
 def footprint_overlap_m2(a: Box, b: Box) -> float:
     """Area of the intersection of two boxes' x-y footprints."""
     poly = _clip(a.footprint_xy(), b.footprint_xy())

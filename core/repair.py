@@ -1,11 +1,15 @@
 """Geometric repair of small inconsistencies in a scene (perceived scenes are slightly off).
 
-Two rules, applied until nothing changes:
+Three rules, applied until nothing changes:
 
 - **Snap**: a box whose bottom is within ``snap_m`` of a support below it (a board
   or the top of a box whose footprint overlaps it) is moved vertically onto the
   highest such support. This fixes small floating gaps and small vertical
   interpenetration alike.
+- **Level**: a box (drawn level: a scene has no tilt) that rests on supports it
+  cannot balance on, with other supports at most ``level_m`` below it that would
+  carry it, rests on those too: their tops are raised to its bottom. Heights are
+  measured to a few mm, and a level box on boxes of unequal height would tilt.
 - **Separate**: two boxes at overlapping heights whose footprints interpenetrate
   by at most ``push_m`` are pushed apart along x, half each, staying inside the
   shelf.
@@ -26,10 +30,16 @@ from dataclasses import dataclass, replace
 from core.contacts import (
     CONTACT_TOL_M,
     MIN_CONTACT_AREA_M2,
+    convex_hull,
     footprint_overlap_m2,
+    inside_convex,
+    overlap_polygon,
     penetration_depth_m,
 )
 from core.scene import Box, Scene
+
+#: How far inside its supports' polygon a box's centre must be to count as balanced.
+BALANCE_MARGIN_M = 0.01
 
 
 @dataclass(frozen=True)
@@ -46,13 +56,20 @@ class Repair:
 
 
 def repair_scene(
-    scene: Scene, *, snap_m: float = 0.03, push_m: float = 0.02, tol_m: float = 0.001
+    scene: Scene,
+    *,
+    snap_m: float = 0.03,
+    push_m: float = 0.02,
+    level_m: float = 0.015,
+    tol_m: float = 0.001,
 ) -> tuple[Scene, list[Repair]]:
-    """Snap boxes onto their supports and separate small overlaps; returns the repairs."""
+    """Snap boxes onto their supports, level them, separate small overlaps; returns
+    the repairs."""
     boxes = {b.id: b for b in scene.boxes}
     repairs: list[Repair] = []
     for _ in range(8):
         changed = _snap_all(scene, boxes, repairs, snap_m, tol_m)
+        changed |= _level_all(scene, boxes, repairs, level_m, tol_m)
         changed |= _separate_all(scene, boxes, repairs, push_m, tol_m)
         if not changed:
             break
@@ -206,6 +223,55 @@ def _support_height(box: Box, boxes: dict[int, Box], scene: Scene, snap_m: float
         ):
             candidates.append(other.top_z)
     return max(candidates) if candidates else None
+
+
+def _balanced(box: Box, supports: list[Box]) -> bool:
+    """The box's centre lies over the polygon of its contacts with ``supports``."""
+    corners = [p for s in supports for p in overlap_polygon(box, s)]
+    centre = (box.position[0], box.position[1])
+    return inside_convex(centre, convex_hull(corners), BALANCE_MARGIN_M)
+
+
+def _level_all(
+    scene: Scene, boxes: dict[int, Box], out: list[Repair], level_m: float, tol_m: float
+) -> bool:
+    changed = False
+    for box_id in sorted(boxes, key=lambda i: (boxes[i].bottom_z, i)):
+        box = boxes[box_id]
+        if any(abs(z - box.bottom_z) <= tol_m for z in scene.shelf.boards):
+            continue  # a board carries any box
+        below = [
+            o
+            for o in boxes.values()
+            if o.id != box.id
+            and o.bottom_z < box.bottom_z - CONTACT_TOL_M
+            and footprint_overlap_m2(box, o) >= MIN_CONTACT_AREA_M2
+        ]
+        resting = [o for o in below if abs(o.top_z - box.bottom_z) <= tol_m]
+        lower = [o for o in below if tol_m < box.bottom_z - o.top_z <= level_m]
+        if not resting or not lower or _balanced(box, resting):
+            continue
+        if not _balanced(box, resting + lower):
+            continue  # levelling would not carry it either: physics will say it falls
+        for o in lower:
+            dz = box.bottom_z - o.top_z
+            height = o.size[2] + dz
+            x, y, _ = o.position
+            boxes[o.id] = replace(
+                o,
+                size=(o.size[0], o.size[1], round(height, 6)),
+                position=(x, y, round(o.bottom_z + height / 2, 6)),
+            )
+            out.append(
+                Repair(
+                    o.id,
+                    "level",
+                    (0.0, 0.0, dz),
+                    f"raised {dz * 1000:.1f} mm to carry box {box.id} level",
+                )
+            )
+        changed = True
+    return changed
 
 
 def _separate_all(

@@ -226,7 +226,7 @@ class Perceiver:
             arm = self._depth_arm.detect_arm(frame, points)
         if arm is not None and robot_mask is not None:
             arm = _without_the_robot(arm, robot_mask)
-        measured = self._measure_faces(frame, points, lab, _mask_nms(box_dets), arm)
+        measured = self._measure_faces(frame, points, lab, _mask_nms(box_dets, lab), arm)
         boxes = [_to_box(i + 1, m, shelf) for i, (m, _) in enumerate(measured)]
         order = _reading_order(boxes)
         ids = _stable_ids([boxes[i] for i in order], previous, cfg.match_radius_m)
@@ -285,7 +285,7 @@ class Perceiver:
         """Each box detection's front face (with its score), without carried boxes and
         duplicates, hidden top faces distrusted."""
         cfg = self.config
-        masks = exclusive_masks([d.mask for d in box_dets])
+        masks = exclusive_masks([d.mask for d in box_dets], lab)
         claimed = np.zeros(frame.depth_m.shape, dtype=np.int32)
         for mk in masks:
             claimed += mk
@@ -348,43 +348,94 @@ def _not_the_robot(dets: list[Detection], robot: npt.NDArray[np.bool_]) -> list[
     return [d for d in dets if (d.mask & robot).sum() <= 0.5 * max(1, d.area_px)]
 
 
-def _mask_nms(dets: list[Detection], max_covered: float = 0.5) -> list[Detection]:
-    """Drop a detection (highest score first) whose mask lies mostly inside kept masks."""
+def _mask_nms(
+    dets: list[Detection], lab: FloatArray | None = None, max_covered: float = 0.5
+) -> list[Detection]:
+    """Drop a detection (highest score first) whose mask lies mostly inside kept masks.
+
+    With ``lab`` (the frame in CIE Lab), a shared pixel counts as covered only when its
+    colour is at least as near the kept mask's median colour as this one's: a mask
+    that bled over a box of another colour (a wide box's mask reaching up onto a small
+    box on it) does not hide that box. Boxes of one colour fall back to plain cover.
+    """
     if len(dets) < 2:
         return dets
-    taken = np.zeros(dets[0].mask.shape, dtype=bool)
-    kept = []
+    owner = np.full(dets[0].mask.shape, -1, dtype=np.int32)
+    medians: list[FloatArray] = []
+    kept: list[Detection] = []
     for d in dets:
         area = d.area_px
-        if area and (d.mask & taken).sum() > max_covered * area:
-            continue
+        shared = d.mask & (owner >= 0)
+        own = None if lab is None or not area else np.median(lab[d.mask], axis=0)
+        if area and shared.any():
+            covered = int(shared.sum())
+            if own is not None and lab is not None:
+                px = lab[shared]
+                theirs = np.asarray(medians)[owner[shared]]
+                near_them = np.linalg.norm(px - theirs, axis=1)
+                near_me = np.linalg.norm(px - own, axis=1)
+                covered = int((near_them <= near_me).sum())
+            if covered > max_covered * area:
+                continue
+        owner[d.mask & (owner < 0)] = len(kept)
+        medians.append(own if own is not None else np.zeros(3))
         kept.append(d)
-        taken |= d.mask
     return kept
 
 
-def exclusive_masks(masks: list[np.ndarray]) -> list[np.ndarray]:
+#: A contested pixel goes by colour when it is this much nearer (CIE76) to one
+#: claimant's median colour than to the one it lies deepest in.
+COLOUR_MARGIN = 10.0
+
+
+def exclusive_masks(masks: list[np.ndarray], lab: FloatArray | None = None) -> list[np.ndarray]:
     """Masks without overlaps: a pixel several masks hold goes to the one it lies deepest in.
 
     YOLO masks of stacked boxes overlap by a few pixels, and both boxes' faces lie in one
-    plane there, so without this each box would grow by the overlap.
+    plane there, so without this each box would grow by the overlap. With ``lab`` (the
+    frame in CIE Lab), a contested pixel whose colour is clearly that of another
+    claimant (a wide box's mask reaching over a small box of another colour) goes to it.
     """
     if len(masks) < 2:
         return list(masks)
     shape = masks[0].shape
     best = np.zeros(shape, dtype=np.float32)
     owner = np.full(shape, -1, dtype=np.int32)
+    claims = np.zeros(shape, dtype=np.int32)
     for i, m in enumerate(masks):
         bb = mask_bbox(m)
         if bb is None:
             continue
+        claims += m
         sl = (slice(bb[0], bb[1]), slice(bb[2], bb[3]))
         crop = np.pad(m[sl].astype(np.uint8), 1)
         dist = cv2.distanceTransform(crop, cv2.DIST_L2, 3)[1:-1, 1:-1]
         win = dist > best[sl]
         best[sl] = np.where(win, dist, best[sl])
         owner[sl] = np.where(win, i, owner[sl])
+    if lab is not None and (claims > 1).any():
+        _recolour_contested(masks, lab, owner, claims > 1)
     return [m & (owner == i) for i, m in enumerate(masks)]
+
+
+def _recolour_contested(
+    masks: list[np.ndarray],
+    lab: FloatArray,
+    owner: npt.NDArray[np.int32],
+    contested: npt.NDArray[np.bool_],
+) -> None:
+    """Give each contested pixel to the claimant of clearly the nearest colour (in place)."""
+    px = lab[contested]
+    far = np.full((len(masks), len(px)), np.inf)
+    for i, m in enumerate(masks):
+        if m.any():
+            near = np.linalg.norm(px - np.median(lab[m], axis=0), axis=1)
+            far[i] = np.where(m[contested], near, np.inf)
+    now = owner[contested]
+    at_owner = far[np.maximum(now, 0), np.arange(len(px))]
+    nearest = np.argmin(far, axis=0)
+    better = far[nearest, np.arange(len(px))] + COLOUR_MARGIN < at_owner
+    owner[contested] = np.where(better, nearest, now)
 
 
 def _same_face(a: FaceMeasurement, b: FaceMeasurement) -> bool:

@@ -99,6 +99,39 @@ def test_a_target_renumbered_between_looks_is_found_by_its_place(cell: Cell) -> 
     assert task._relocate(goal, gone).target == 10
 
 
+def _plan_once(cell: Cell, scene: Scene) -> Status:
+    """Run one PlanTask on ``scene`` to its end (the planner job in its process)."""
+    bb = py_trees.blackboard.Client(name="test")
+    for key in ("goal", "scene", "scene_fresh"):
+        bb.register_key(key, access=py_trees.common.Access.WRITE)
+    bb.goal, bb.scene, bb.scene_fresh = Goal(1, "clear", None, "clear the shelf"), scene, True
+    task = PlanTask("plan", cell)
+    tree = py_trees.trees.BehaviourTree(task)
+    for _ in range(200):
+        tree.tick()
+        if task.status is not Status.RUNNING:
+            return task.status
+        cell.clock.advance(cell.config.period_s)  # type: ignore[attr-defined]
+        cell.workers.barrier()
+    raise AssertionError("the planner did not finish")
+
+
+def test_a_scene_that_cannot_stand_is_looked_at_again_with_the_other_segmenter(
+    cell: Cell,
+) -> None:
+    # A box 15 cm above the board falls in the twin: the scene cannot be what is there.
+    falling = Scene(boxes=(Box(id=1, size=(0.2, 0.2, 0.2), position=(0.3, 0.1, 0.25)),))
+    standing = Scene(boxes=(Box(id=1, size=(0.2, 0.2, 0.2), position=(0.3, 0.1, 0.1)),))
+    assert cell.cross_check is False
+    assert _plan_once(cell, falling) is Status.FAILURE
+    assert cell.cross_check is True  # the depth segmenter's look next
+    assert _plan_once(cell, falling) is Status.FAILURE
+    assert cell.cross_check is False  # it failed too: YOLO's look again
+    cell.cross_check = True
+    assert _plan_once(cell, standing) is Status.SUCCESS
+    assert cell.cross_check is False  # a plan that stands: the configured segmenter again
+
+
 def test_a_share_accepted_before_a_replan_is_not_asked_again(cell: Cell) -> None:
     def plan(*human: int) -> ExecPlan:
         steps = [Step(i, "human", "extract", b) for i, b in enumerate(human)]
