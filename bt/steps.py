@@ -20,6 +20,7 @@ from py_trees.common import Status
 from bt.base import CellBehaviour
 from bt.cell import Cell
 from bt.mission import PerceptionRun, face_of, publish_perception
+from core.contacts import supports_of
 from core.scene import Scene
 from hal.errors import HalError
 from hal.types import OperatorState, PersonTask
@@ -225,7 +226,9 @@ class RobotStep(StepBehaviour):
 
     def begin(self) -> None:
         cfg = self.cell.config.skills
-        target = BoxTarget.of(self.board.scene.box(self.step.box), self.cell.config.skills.motion)
+        scene = self.board.scene
+        loaded = any(self.step.box in supports_of(b, scene) for b in scene.boxes)
+        target = BoxTarget.of(scene.box(self.step.box), cfg.motion, loaded=loaded)
         if self.step.action == "hold":
             self.skill = stabilise_skill(self.cell.fx, target, cfg)
         elif self.board.holding.get("robot") == self.step.box:

@@ -16,14 +16,19 @@ Position = tuple[float, float, float]
 @dataclass(frozen=True, kw_only=True)
 class ExtractMotion:
     """A straight move to ``approach_m`` in front of the face, full speed to ``guard_m``
-    from it, the guarded approach at ``approach_speed_mps``, grip, a straight pull by the
-    box's depth plus ``pull_margin_m``, a carry to the drop zone, release."""
+    from it, the guarded approach at ``approach_speed_mps``, grip, a lift by ``lift_m``
+    (when nothing rests on the box), a straight pull by the box's depth plus
+    ``pull_margin_m``, a carry to the drop zone, release."""
 
     approach_m: float = 0.10
     #: Full speed up to this far in front of the face as seen; then the guarded approach.
     guard_m: float = 0.03
     approach_speed_mps: float = 0.04
     pull_margin_m: float = 0.05
+    #: Before the pull, the cup lifts the box this far off its support (at
+    #: ``approach_speed_mps``): a pull a millimetre lower than planned (the arm's
+    #: calibration) would press the box into its support and drag that out with it.
+    lift_m: float = 0.005
     #: Where the cup releases a carried box.
     drop_zone_m: Position = (1.15, -0.40, 0.45)
     #: A box hangs behind the cup by its depth: a deep one is carried further out, so
@@ -38,6 +43,8 @@ class ExtractMotion:
         for name in ("approach_m", "guard_m", "approach_speed_mps", "pull_margin_m"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"ExtractMotion.{name} must be > 0, got {getattr(self, name)!r}")
+        if not 0 <= self.lift_m <= 0.05:
+            raise ValueError(f"ExtractMotion.lift_m must be within [0, 0.05], got {self.lift_m!r}")
         if not self.guard_m < self.approach_m:
             raise ValueError("ExtractMotion.guard_m must be less than approach_m")
 

@@ -4,7 +4,8 @@ A robot extraction is what the extract skill does, with the same settings
 (:class:`core.motion.ExtractMotion`, which the cell hands to both): a straight move
 from the drop zone (where the previous box went) to ``approach_m`` in front of the
 box's front face, at full speed to ``guard_m`` from it, the guarded approach to the
-face, grip, a straight pull-out by the box's depth plus ``pull_margin_m``, a
+face, grip, a lift by ``lift_m``, a straight pull-out by the box's depth plus
+``pull_margin_m``, a
 straight carry to the drop point, release; plus one tick per move (the tree sees a
 move end at its next tick). `tests/plan/test_schedule.py` runs the skill and
 compares. Each motion's time comes from the arm's spec (:class:`hal.kinematics.ArmSpec`:
@@ -22,8 +23,9 @@ from core.motion import ExtractMotion
 from core.scene import Box, Scene
 from hal.kinematics import TOOL_INTO_SHELF, ArmSpec, Vec, linear_move_path, quat_to_matrix
 
-#: Moves of the extract skill; the tree notices each one's end at its next tick.
-EXTRACT_PHASES = 5
+#: Moves of the extract skill; the tree notices each one's end at its next tick. (A box
+#: something rests on is not lifted: its extraction is one move and ~0.2 s shorter.)
+EXTRACT_PHASES = 6
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -66,7 +68,8 @@ def robot_extract_s(box: Box, config: TimingConfig | None = None) -> float | Non
         (face - np.array([0.0, motion.approach_m, 0.0]), cap),
         (face - np.array([0.0, motion.guard_m, 0.0]), cap),
         (face, min(cap, motion.approach_speed_mps)),
-        (face - np.array([0.0, box.size[1] + motion.pull_margin_m, 0.0]), cap),
+        (face + np.array([0.0, 0.0, motion.lift_m]), min(cap, motion.approach_speed_mps)),
+        (face + np.array([0.0, -(box.size[1] + motion.pull_margin_m), motion.lift_m]), cap),
         (drop, cap),
     ]
     total = cfg.grip_s + cfg.release_s + EXTRACT_PHASES * cfg.tick_s

@@ -47,19 +47,24 @@ class SkillConfig:
 
 @dataclass(frozen=True)
 class BoxTarget:
-    """A box as the robot saw it: id, centre of its front face, depth."""
+    """A box as the robot saw it: id, where on its front face to grip, depth, and how
+    far to lift it before the pull."""
 
     box_id: int
     face_m: Position
     depth_m: float
     size_m: Position = field(default=(0.0, 0.0, 0.0))
+    lift_m: float = 0.0
 
     @classmethod
-    def of(cls, box: Box, motion: ExtractMotion | None = None) -> BoxTarget:
+    def of(
+        cls, box: Box, motion: ExtractMotion | None = None, *, loaded: bool = False
+    ) -> BoxTarget:
         """The target on the box's front face where the motion grips it (near its top,
-        ExtractMotion.grip_point)."""
-        face = (motion or ExtractMotion()).grip_point(box)
-        return cls(box.id, face, box.size[1], box.size)
+        ExtractMotion.grip_point). ``loaded``: a box rests on it (held there while
+        this one comes out), so it is not lifted."""
+        m = motion or ExtractMotion()
+        return cls(box.id, m.grip_point(box), box.size[1], box.size, 0.0 if loaded else m.lift_m)
 
 
 def _offset(p: Position, dy: float) -> Position:
@@ -105,10 +110,25 @@ def drop_point(cfg: SkillConfig, depth_m: float) -> Position:
     return cfg.motion.drop_point(depth_m)
 
 
+def _lifted(dz: float) -> Callable[[Effectors], Position]:
+    def target(fx: Effectors) -> Position:
+        x, y, z = fx.arm.state().tcp.position_m
+        return (x, y, z + dz)
+
+    return target
+
+
 def _take_out(box: BoxTarget, cfg: SkillConfig) -> list[MoveLinear | ExpectHolding | Release]:
-    """The box on the cup: pull straight out, check it came along, carry, release."""
+    """The box on the cup: lift it off its support, pull straight out, check it came
+    along, carry, release."""
     drop = drop_point(cfg, box.depth_m)
+    lift = (
+        [MoveLinear("lift", _lifted(box.lift_m), cfg.motion.approach_speed_mps)]
+        if box.lift_m > 0
+        else []
+    )
     return [
+        *lift,
         MoveLinear("pull out", _from_tcp(-(box.depth_m + cfg.motion.pull_margin_m))),
         ExpectHolding("box left its place", box.box_id),
         MoveLinear("carry", lambda fx: drop),

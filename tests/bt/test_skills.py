@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 
+import numpy as np
 import pytest
 
 from core.frames import Pose
-from core.scene import Scene
+from core.scene import Box, Scene
 from hal.factory import DeviceSpec, Rig, RigConfig, create_rig
 from hal.kinematics import TOOL_INTO_SHELF
 from sim.generator import generate_scene
@@ -125,3 +126,42 @@ def test_cancel_stops_the_arm_at_once_and_keeps_the_vacuum(rig: Rig, scene: Scen
     assert rig.arm.state().tcp.position_m == before
     assert skill.poll().status is Status.FAILURE
     assert rig.suction.state().vacuum_on
+
+
+def _pull_deep_box_off(seed: int, lift_m: float) -> float:
+    """Extract a deep box standing on another (on a third) with the arm's calibration
+    error of ``seed``; how far (m) the box under it moved."""
+    from core.motion import ExtractMotion
+
+    bottom = Box(id=3, size=(0.5, 0.17, 0.17), position=(0.581, 0.098, 0.085))
+    under = Box(id=1, size=(0.304, 0.249, 0.2), position=(0.609, 0.131, 0.27))
+    top = Box(id=2, size=(0.354, 0.285, 0.22), position=(0.557, 0.147, 0.48))
+    config = RigConfig(arm=DeviceSpec(settings={"seed": seed}))
+    with create_rig(config, scene=Scene(boxes=(bottom, under, top))) as rig:
+        target = BoxTarget.of(top, ExtractMotion(lift_m=lift_m))
+        p = _run(rig, extract_skill(Effectors(rig.arm, rig.suction), target))
+        assert p.status is Status.SUCCESS, p.reason
+        assert rig.runtime is not None
+        now = rig.runtime.world.pose(1).position_m
+    return float(np.linalg.norm(np.subtract(now, under.position)))
+
+
+@pytest.mark.parametrize("seed", [39, 1])
+def test_the_box_is_lifted_off_its_support_so_a_low_pull_does_not_drag_it_out(
+    seed: int,
+) -> None:
+    # With these seeds' calibration error the true pull runs a fraction of a mm low:
+    # without the lift the box presses into the one under it and drags it off.
+    assert _pull_deep_box_off(seed, lift_m=0.0) > 0.05
+    assert _pull_deep_box_off(seed, lift_m=0.005) < 0.005
+
+
+def test_a_box_with_another_on_it_is_not_lifted() -> None:
+    scene = Scene(
+        boxes=(
+            Box(id=1, size=(0.2, 0.2, 0.2), position=(0.3, 0.1, 0.1)),
+            Box(id=2, size=(0.2, 0.2, 0.2), position=(0.3, 0.1, 0.3)),
+        )
+    )
+    assert BoxTarget.of(scene.box(1), loaded=True).lift_m == 0.0
+    assert BoxTarget.of(scene.box(2)).lift_m > 0.0

@@ -150,7 +150,9 @@ def test_robot_times_are_what_the_extract_skill_takes() -> None:
             clock.advance(cfg.tick_s)
         assert p.status is Status.SUCCESS, p.reason
         measured = clock.now() - t0 + cfg.grip_s + cfg.release_s  # the sim cup grips at once
-    assert measured == pytest.approx(planned, abs=0.6)
+    # The model is ~0.5 s long: the sim cup grips within contact_tol_m (10 mm) of the
+    # face, where the model's guarded approach goes all the way to it.
+    assert measured == pytest.approx(planned, abs=0.7)
     assert 5.0 < planned < 20.0
 
 
