@@ -125,8 +125,9 @@ class Cell:
         #: The box the person holds for the robot (id, where on its face), kept across
         #: replans so that the person is asked to put it away.
         self.person_holding: tuple[int, tuple[float, float, float]] | None = None
-        #: Perceive the next look with the geometric segmenter: the configured one's
-        #: scene could not stand in the twin (a plan that stands turns it off again).
+        #: Perceive with the geometric segmenter: the configured one's scene could not
+        #: stand in the twin. The looks that check a plan use the segmenter whose scene
+        #: it was made on; a scene that cannot stand switches again; a task's end resets.
         self.cross_check = False
         self.moved_boxes: list[int] = []
         self.outcome: dict[str, Any] | None = None

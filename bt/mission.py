@@ -526,7 +526,6 @@ class PlanTask(CellBehaviour):
             self.cell.say("planner_failed")
             return self.fail(f"planner failed: {type(e).__name__}: {e}")
         self.bb.plan = plan
-        self.cell.cross_check = False  # the next look is the configured segmenter's again
         brg, schedule = _plan_json(plan, self.now(), next(self.cell.plan_ids))
         self.cell.outbox.put("/plan/brg", brg)
         self.cell.outbox.put("/plan/schedule", schedule)

@@ -20,7 +20,7 @@ from py_trees.common import Status
 from bt.base import CellBehaviour
 from bt.cell import Cell
 from bt.mission import PerceptionRun, face_of, publish_perception
-from core.contacts import supports_of
+from core.contacts import CONTACT_TOL_M, supports_of
 from core.scene import Scene
 from hal.errors import HalError
 from hal.types import OperatorState, PersonTask
@@ -227,7 +227,10 @@ class RobotStep(StepBehaviour):
     def begin(self) -> None:
         cfg = self.cell.config.skills
         scene = self.board.scene
-        loaded = any(self.step.box in supports_of(b, scene) for b in scene.boxes)
+        # Anything within the lift above it would be pushed up: a box resting on it, or
+        # one bridging a few mm above it.
+        reach_m = cfg.motion.lift_m + CONTACT_TOL_M
+        loaded = any(self.step.box in supports_of(b, scene, reach_m) for b in scene.boxes)
         target = BoxTarget.of(scene.box(self.step.box), cfg.motion, loaded=loaded)
         if self.step.action == "hold":
             self.skill = stabilise_skill(self.cell.fx, target, cfg)

@@ -348,15 +348,22 @@ def _not_the_robot(dets: list[Detection], robot: npt.NDArray[np.bool_]) -> list[
     return [d for d in dets if (d.mask & robot).sum() <= 0.5 * max(1, d.area_px)]
 
 
+#: A shared pixel goes by colour when it is this much nearer (CIE76) to one mask's
+#: median colour than to the other's.
+COLOUR_MARGIN = 10.0
+
+
 def _mask_nms(
     dets: list[Detection], lab: FloatArray | None = None, max_covered: float = 0.5
 ) -> list[Detection]:
     """Drop a detection (highest score first) whose mask lies mostly inside kept masks.
 
-    With ``lab`` (the frame in CIE Lab), a shared pixel counts as covered only when its
-    colour is at least as near the kept mask's median colour as this one's: a mask
-    that bled over a box of another colour (a wide box's mask reaching up onto a small
-    box on it) does not hide that box. Boxes of one colour fall back to plain cover.
+    With ``lab`` (the frame in CIE Lab), a shared pixel does not count as covered when
+    its colour is clearly (``COLOUR_MARGIN``) nearer this mask's median colour than the
+    kept mask's: a mask that bled over a box of another colour (a wide box's mask
+    reaching up onto a small box on it) does not hide that box. Masks of one colour
+    (a duplicate of the same box) fall back to plain cover. Medians are taken over
+    the pixels a mask does not share.
     """
     if len(dets) < 2:
         return dets
@@ -366,7 +373,7 @@ def _mask_nms(
     for d in dets:
         area = d.area_px
         shared = d.mask & (owner >= 0)
-        own = None if lab is None or not area else np.median(lab[d.mask], axis=0)
+        own = None if lab is None or not area else _median_colour(lab, d.mask, shared)
         if area and shared.any():
             covered = int(shared.sum())
             if own is not None and lab is not None:
@@ -374,7 +381,7 @@ def _mask_nms(
                 theirs = np.asarray(medians)[owner[shared]]
                 near_them = np.linalg.norm(px - theirs, axis=1)
                 near_me = np.linalg.norm(px - own, axis=1)
-                covered = int((near_them <= near_me).sum())
+                covered = int((near_me + COLOUR_MARGIN >= near_them).sum())
             if covered > max_covered * area:
                 continue
         owner[d.mask & (owner < 0)] = len(kept)
@@ -383,9 +390,12 @@ def _mask_nms(
     return kept
 
 
-#: A contested pixel goes by colour when it is this much nearer (CIE76) to one
-#: claimant's median colour than to the one it lies deepest in.
-COLOUR_MARGIN = 10.0
+def _median_colour(
+    lab: FloatArray, mask: npt.NDArray[np.bool_], shared: npt.NDArray[np.bool_]
+) -> FloatArray:
+    """Median Lab of a mask over the pixels it does not share (all, if it shares all)."""
+    alone = mask & ~shared
+    return np.asarray(np.median(lab[alone if alone.any() else mask], axis=0), dtype=np.float64)
 
 
 def exclusive_masks(masks: list[np.ndarray], lab: FloatArray | None = None) -> list[np.ndarray]:
@@ -429,7 +439,7 @@ def _recolour_contested(
     far = np.full((len(masks), len(px)), np.inf)
     for i, m in enumerate(masks):
         if m.any():
-            near = np.linalg.norm(px - np.median(lab[m], axis=0), axis=1)
+            near = np.linalg.norm(px - _median_colour(lab, m, contested), axis=1)
             far[i] = np.where(m[contested], near, np.inf)
     now = owner[contested]
     at_owner = far[np.maximum(now, 0), np.arange(len(px))]

@@ -129,7 +129,7 @@ def test_a_scene_that_cannot_stand_is_looked_at_again_with_the_other_segmenter(
     assert cell.cross_check is False  # it failed too: YOLO's look again
     cell.cross_check = True
     assert _plan_once(cell, standing) is Status.SUCCESS
-    assert cell.cross_check is False  # a plan that stands: the configured segmenter again
+    assert cell.cross_check is True  # the looks checking this plan use its segmenter
 
 
 def test_a_share_accepted_before_a_replan_is_not_asked_again(cell: Cell) -> None:

@@ -44,3 +44,30 @@ def test_contested_pixels_go_to_the_mask_of_their_colour() -> None:
     assert by_depth[1].sum() < red.mask.sum()  # the yellow mask took part of the red face
     assert by_colour[1].sum() == red.mask.sum()  # every red pixel is the red box's
     assert not (by_colour[0] & by_colour[1]).any()
+
+
+def test_a_noisy_duplicate_of_one_colour_is_suppressed() -> None:
+    # Two masks of one box, shifted a few pixels, on a face with sensor noise: which
+    # of two equal colours a pixel is nearer to is noise, not a second box.
+    rng = np.random.default_rng(0)
+    rgb = np.clip(rng.normal(128, 2, (120, 160, 3)), 0, 255).astype(np.uint8)
+    a = np.zeros(rgb.shape[:2], dtype=bool)
+    a[20:100, 20:140] = True
+    b = np.zeros_like(a)
+    b[22:100, 26:146] = True
+    first = Detection(a, "box", 0.9)
+    assert _mask_nms([first, Detection(b, "box", 0.8)], lab_image(rgb)) == [first]
+
+
+def test_a_small_box_mostly_inside_anothers_bleed_keeps_its_pixels() -> None:
+    # The yellow mask covers three quarters of the red box: the yellow median must come
+    # from the pixels only it holds, or it turns red and takes the red box's pixels.
+    rgb = np.zeros((100, 120, 3), dtype=np.uint8)
+    rgb[10:40, 50:80] = RED
+    rgb[40:60, 10:110] = YELLOW
+    yellow = np.zeros(rgb.shape[:2], dtype=bool)
+    yellow[18:60, 10:110] = True
+    red = np.zeros_like(yellow)
+    red[10:40, 50:80] = True
+    _, red_px = exclusive_masks([yellow, red], lab_image(rgb))
+    assert red_px.sum() == red.sum()
