@@ -32,6 +32,10 @@ BACKENDS: dict[str, dict[str, tuple[str, str]]] = {
     "camera": {
         "sim": ("hal.sim.camera:SimCamera", "hal.sim.camera:SimCameraConfig"),
         "file": ("hal.files.camera:FileCamera", "hal.files.camera:FileCameraConfig"),
+        "realsense": (
+            "hal.realsense.camera:RealSenseCamera",
+            "hal.realsense.camera:RealSenseCameraConfig",
+        ),
     },
     "arm": {"sim": ("hal.sim.arm:SimArm", "hal.sim.arm:SimArmConfig")},
     "suction": {"sim": ("hal.sim.suction:SimSuction", "hal.sim.suction:SimSuctionConfig")},

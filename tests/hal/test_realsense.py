@@ -1,0 +1,179 @@
+"""The RealSense driver on recordings of the simulated camera, played through the real
+pyrealsense2 pipeline (no camera attached: the recordings stand in for one)."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from core.camera import Intrinsics
+from core.frames import Frame
+from hal.clock import RealClock
+from hal.errors import ConfigError, DeviceError, NoFrameError
+from hal.factory import RigConfig, create_rig
+from hal.faults import FaultConfig
+from hal.lifecycle import Device
+from hal.realsense.camera import RealSenseCamera, RealSenseCameraConfig
+from hal.realsense.record import calibration_path, record_frames
+from hal.realsense.rotation import rotate_image, rotate_intrinsics
+from sim.generator import generate_scene
+from tests.hal.contract import CameraContract
+
+pytest.importorskip("pyrealsense2")
+
+
+def _sim_frames(n: int, seed: int = 1) -> list[Frame]:
+    frames = []
+    with create_rig(RigConfig(), scene=generate_scene(seed, 6)) as rig:
+        for _ in range(n):
+            frames.append(rig.camera.read())
+            rig.clock.advance(0.2)  # type: ignore[attr-defined]
+    return frames
+
+
+@pytest.fixture(scope="module")
+def sim_frames() -> list[Frame]:
+    return _sim_frames(3)
+
+
+@pytest.fixture(scope="module")
+def recording(sim_frames: list[Frame], tmp_path_factory: pytest.TempPathFactory) -> Path:
+    path = tmp_path_factory.mktemp("rs") / "shelf.db3"
+    record_frames(path, sim_frames)
+    return path
+
+
+def _camera(path: Path, calibrated_by: Path | None = None, **settings: Any) -> RealSenseCamera:
+    calibration = calibration_path(calibrated_by or path)
+    config = RealSenseCameraConfig(file=str(path), calibration=str(calibration), **settings)
+    return RealSenseCamera(config, RealClock())
+
+
+def test_played_back_frames_are_the_simulated_ones(
+    recording: Path, sim_frames: list[Frame]
+) -> None:
+    with _camera(recording) as cam:
+        got = [cam.read() for _ in sim_frames]
+        with pytest.raises(NoFrameError, match="recording is over"):
+            cam.read()
+    for frame, truth in zip(got, sim_frames, strict=True):
+        assert frame.intrinsics == truth.intrinsics  # turned back upright
+        assert np.array_equal(frame.color, truth.color)
+        np.testing.assert_allclose(frame.T_shelf_cam, truth.T_shelf_cam)
+        both = ~np.isnan(frame.depth_m) & ~np.isnan(truth.depth_m)
+        # Aligning depth to colour leaves a few holes at steep surfaces (the floor);
+        # elsewhere depth is the simulator's to the z16 step (1 mm).
+        assert both.mean() > 0.97
+        err = np.abs(frame.depth_m[both] - truth.depth_m[both])
+        assert np.mean(err <= 0.0006) > 0.98
+    assert [f.seq for f in got] == [1, 2, 3]
+    assert all(b.t_s > a.t_s for a, b in zip(got, got[1:], strict=False))
+
+
+def test_gaps_in_the_device_frame_numbers_count_as_dropped(
+    sim_frames: list[Frame], tmp_path: Path
+) -> None:
+    path = tmp_path / "gaps.db3"
+    record_frames(path, sim_frames, frame_numbers=[1, 2, 5])
+    with _camera(path) as cam:
+        seqs = [cam.read().seq for _ in sim_frames]
+        assert cam.dropped_frames == 2
+    assert seqs == [1, 2, 3]  # our numbering has no gaps
+
+
+@pytest.mark.parametrize(
+    ("content", "settings", "message"),
+    [
+        (None, {}, "no recording at"),
+        (b"\x00not a recording" * 1000, {}, "cannot start the recording"),
+        ("cut", {}, "cannot start the recording"),
+        ("ok", {"width": 1280, "height": 720}, "in this mode"),
+        ("ok", {"fps": 15}, "in this mode"),
+    ],
+    ids=["missing", "corrupt", "cut-short", "wrong-size", "wrong-rate"],
+)
+def test_a_bad_recording_is_one_clear_error_in_well_under_its_timeout(
+    recording: Path, tmp_path: Path, content: Any, settings: dict[str, Any], message: str
+) -> None:
+    path = tmp_path / "bad.db3"
+    if content == "ok":
+        path = recording
+    elif content == "cut":
+        data = recording.read_bytes()
+        path.write_bytes(data[: len(data) // 2])
+    elif content is not None:
+        path.write_bytes(content)
+    cam = _camera(path, recording, **settings)
+    t0 = time.monotonic()
+    with pytest.raises(DeviceError, match=message) as info:
+        cam.configure()
+    assert time.monotonic() - t0 < cam.config.frame_timeout_s
+    assert "\n" not in str(info.value)
+    cam.shutdown()
+
+
+def test_no_calibration_is_refused_at_configure(recording: Path) -> None:
+    cam = RealSenseCamera(RealSenseCameraConfig(file=str(recording)), RealClock())
+    with pytest.raises(ConfigError, match="no calibration"):
+        cam.configure()
+
+
+@pytest.mark.parametrize("turns", [1, 2, 3])
+def test_turned_intrinsics_project_where_the_turned_image_puts_a_point(turns: int) -> None:
+    k = Intrinsics(
+        width=640,
+        height=480,
+        fx=380.0,
+        fy=385.0,
+        cx=322.3,
+        cy=241.7,
+        model="brown_conrady",
+        coeffs=(0.05, -0.02, 0.001, -0.002, 0.003),
+    )
+    turned = rotate_intrinsics(k, turns)
+    image = np.zeros((k.height, k.width), dtype=np.uint8)
+    rng = np.random.default_rng(turns)
+    for p in rng.uniform([-0.4, -0.3, 1.0], [0.4, 0.3, 2.0], size=(20, 3)):
+        u, v = (round(c) for c in k.project(p))
+        if not (0 <= u < k.width and 0 <= v < k.height):
+            continue
+        image[:] = 0
+        image[v, u] = 1
+        vt, ut = np.argwhere(rotate_image(image, turns))[0]
+        # The same ray in the turned camera: its optical frame turned about z.
+        x, y, z = p
+        for _ in range(turns):
+            x, y = -y, x
+        uu, vv = turned.project((x, y, z))
+        assert abs(uu - ut) < 0.5 + abs(k.project(p)[0] - u) + 1e-6
+        assert abs(vv - vt) < 0.5 + abs(k.project(p)[1] - v) + 1e-6
+
+
+class TestRealSenseContract(CameraContract):
+    """The camera contract on the driver, over recordings of the simulated camera."""
+
+    @pytest.fixture(autouse=True)
+    def _recordings(self, recording: Path, tmp_path_factory: pytest.TempPathFactory) -> None:
+        self.recording = recording
+        one = tmp_path_factory.getbasetemp() / "one-frame.db3"
+        if not one.exists():
+            record_frames(one, _sim_frames(1))
+        self.one_frame = one
+
+    def make(self, fault: str | None = None) -> Device:
+        faults = {
+            "configure_fails_once": FaultConfig(fail_on={"configure": 1}),
+            "activate_fails_once": FaultConfig(fail_on={"activate": 1}),
+            "read_times_out_once": FaultConfig(timeout_on={"read": 1}),
+            "comms_lost_after_2_calls": FaultConfig(comms_lost_after_calls=2),
+        }
+        if fault == "stream_freezes_after_1_frame":
+            return _camera(self.one_frame)  # a camera that sent one frame, then nothing
+        return _camera(self.recording, faults=faults.get(fault or "", FaultConfig()))
+
+    def advance(self, seconds: float) -> None:
+        time.sleep(seconds)
