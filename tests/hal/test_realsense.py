@@ -3,6 +3,7 @@ pyrealsense2 pipeline (no camera attached: the recordings stand in for one)."""
 
 from __future__ import annotations
 
+import itertools
 import time
 from pathlib import Path
 from typing import Any
@@ -71,7 +72,7 @@ def test_played_back_frames_are_the_simulated_ones(
         err = np.abs(frame.depth_m[both] - truth.depth_m[both])
         assert np.mean(err <= 0.0006) > 0.98
     assert [f.seq for f in got] == [1, 2, 3]
-    assert all(b.t_s > a.t_s for a, b in zip(got, got[1:], strict=False))
+    assert all(b.t_s > a.t_s for a, b in itertools.pairwise(got))
 
 
 def test_gaps_in_the_device_frame_numbers_count_as_dropped(
