@@ -22,6 +22,7 @@ twice by ``read()``.
 
 from __future__ import annotations
 
+import collections
 import contextlib
 import queue
 import threading
@@ -156,10 +157,14 @@ class RealSenseCamera(RGBDCamera):
         self._ended = False
         #: Device frames lost between two that arrived (from the frame numbers).
         self.dropped_frames = 0
+        #: How long each frame took from frameset to Frame (align, convert, turn), ms.
+        self.convert_ms: collections.deque[float] = collections.deque(maxlen=1000)
         self.device_info: dict[str, str] = {}
 
     # --- lifecycle -------------------------------------------------------------
     def _on_configure(self) -> None:
+        if self.config.file and not Path(self.config.file).is_file():
+            raise DeviceError(f"camera: no recording at {self.config.file}")
         self._T = self._pose()
         self._open()
         self._stop.clear()
@@ -377,6 +382,7 @@ class RealSenseCamera(RGBDCamera):
         self._frames.put_nowait(got)
 
     def _convert(self, frames: Any) -> _Captured:
+        t0 = time.perf_counter()
         aligned = self._align.process(frames)
         depth, colour = aligned.get_depth_frame(), aligned.get_color_frame()
         units = depth.get_units()
@@ -398,6 +404,7 @@ class RealSenseCamera(RGBDCamera):
             t_s=self.clock.now(),
             seq=self._seq,
         )
+        self.convert_ms.append((time.perf_counter() - t0) * 1e3)
         return _Captured(frame, float(colour.get_timestamp()), number)
 
 

@@ -27,8 +27,15 @@ def register(sub: SubParsers) -> None:
     t.add_argument("--json", action="store_true", help="print one JSON object")
     t.set_defaults(func=run_train)
 
-    p = sub.add_parser("perceive", help="capture a simulated frame and print the perceived scene")
-    p.add_argument("--seed", type=int, required=True, help="seed of the simulated shelf")
+    p = sub.add_parser(
+        "perceive", help="perceive a simulated frame (or a recording) and print the scene"
+    )
+    src = p.add_mutually_exclusive_group(required=True)
+    src.add_argument("--seed", type=int, help="seed of the simulated shelf")
+    src.add_argument(
+        "--file", help="a RealSense recording (.db3/.bag), played through the camera driver"
+    )
+    p.add_argument("--calibration", help="with --file: its calibration (default: beside it)")
     p.add_argument("--boxes", type=int, default=12, help="boxes on the simulated shelf")
     p.add_argument("--point-at", type=int, default=None, help="the person points at this box")
     p.add_argument(
@@ -97,6 +104,10 @@ def run_perceive(args: argparse.Namespace) -> dict[str, Any]:
         pointing=PointingConfig(method=args.method),
     )
     perceiver = Perceiver(cfg)
+    if args.file:
+        frame, result = _perceive_recording(perceiver, Path(args.file), args.calibration)
+        pointing = perceiver.point(frame, result)
+        return _report(args, frame, result, pointing, 0.0)
     scene = generate_scene(args.seed, args.boxes)
     with create_rig(RigConfig(), scene=scene) as rig:
         previous = None
@@ -114,7 +125,27 @@ def run_perceive(args: argparse.Namespace) -> dict[str, Any]:
         t0 = time.perf_counter()
         pointing = perceiver.point(frame, result)
         point_ms = (time.perf_counter() - t0) * 1e3
-    out = result.to_json()
+    return _report(args, frame, result, pointing, point_ms)
+
+
+def _perceive_recording(perceiver: Any, path: Path, calibration: str | None) -> tuple[Any, Any]:
+    """Every frame of a recording through the RealSense driver, perceived in order as the
+    cell does (ids kept from look to look); the last frame and its perception."""
+    from station.camera_bench import play
+
+    frames, _ = play(path, Path(calibration) if calibration else None)
+    result = None
+    for frame in frames:
+        result = perceiver.perceive(frame, result.scene if result is not None else None)
+    if result is None:
+        raise ValueError(f"{path}: the recording holds no frame")
+    return frames[-1], result
+
+
+def _report(
+    args: argparse.Namespace, frame: Any, result: Any, pointing: Any, point_ms: float
+) -> dict[str, Any]:
+    out: dict[str, Any] = result.to_json()
     out["pointing"] = pointing.to_json()
     out["timings_ms"]["pointing"] = round(point_ms, 1)
     if args.png:

@@ -1,0 +1,47 @@
+"""`shelfmate hw ...` and `perceive --file` as a user runs them (no camera attached)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("pyrealsense2")
+
+
+def _run(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run(
+        [sys.executable, "-m", "station.cli", *args], capture_output=True, text=True, check=False
+    )
+
+
+def test_hw_check_without_a_camera_says_what_to_check() -> None:
+    r = _run("hw", "check", "--json")
+    assert r.returncode == 0, r.stderr
+    data = json.loads(r.stdout)
+    assert data["cameras"] == []
+    assert "udev rules" in data["hint"]
+
+
+def test_a_simulated_shelf_recorded_and_perceived_through_the_driver(tmp_path: Path) -> None:
+    out = tmp_path / "shelf.db3"
+    r = _run("hw", "record-sim", "--seed", "2", "--frames", "2", "--out", str(out), "--json")
+    assert r.returncode == 0, r.stderr
+    rec = json.loads(r.stdout)
+    assert rec["frames"] == 2
+    assert Path(rec["calibration"]).is_file()
+    direct = _run("perceive", "--seed", "2", "--boxes", "10", "--json")
+    played = _run("perceive", "--file", str(out), "--json")
+    assert played.returncode == 0, played.stderr
+    boxes = json.loads(played.stdout)["scene"]["boxes"]
+    assert len(boxes) == len(json.loads(direct.stdout)["scene"]["boxes"])
+
+
+def test_perceive_a_missing_recording_is_one_line(tmp_path: Path) -> None:
+    r = _run("perceive", "--file", str(tmp_path / "none.db3"))
+    assert r.returncode == 2
+    assert r.stderr.strip().count("\n") == 0
+    assert "no recording at" in r.stderr
