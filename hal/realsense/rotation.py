@@ -9,7 +9,9 @@ distortion terms turn; the radial ones do not change).
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import Any
 
+import cv2
 import numpy as np
 import numpy.typing as npt
 
@@ -27,9 +29,16 @@ def quarter_turns(rotation_deg: int) -> int:
     return rotation_deg // 90
 
 
-def rotate_image(image: npt.NDArray[np.generic], turns_cw: int) -> npt.NDArray[np.generic]:
-    """The image turned clockwise by ``turns_cw`` quarter turns (a contiguous copy)."""
-    return np.ascontiguousarray(np.rot90(image, k=-(turns_cw % 4)))
+_CV_TURNS = {1: cv2.ROTATE_90_CLOCKWISE, 2: cv2.ROTATE_180, 3: cv2.ROTATE_90_COUNTERCLOCKWISE}
+
+
+def rotate_image(image: npt.NDArray[Any], turns_cw: int) -> npt.NDArray[Any]:
+    """The image turned clockwise by ``turns_cw`` quarter turns (a contiguous copy;
+    OpenCV's turn, several times faster than numpy's rot90 and a copy)."""
+    turns = turns_cw % 4
+    if turns == 0:
+        return np.array(image, copy=True)
+    return np.asarray(cv2.rotate(image, _CV_TURNS[turns]))
 
 
 def rotate_intrinsics(k: Intrinsics, turns_cw: int) -> Intrinsics:
