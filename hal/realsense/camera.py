@@ -85,6 +85,8 @@ class RealSenseCameraConfig:
     file: str = ""
     #: Play a recording at its recorded pace (else every frame once, as fast as read).
     real_time: bool = False
+    #: Play a recording again from its start when it ends (a station's dry run).
+    loop: bool = False
     width: int = 640
     height: int = 480
     fps: int = 30
@@ -276,7 +278,7 @@ class RealSenseCamera(RGBDCamera):
             path = Path(cfg.file)
             if not path.is_file():
                 raise DeviceError(f"camera: no recording at {path}")
-            rs_cfg.enable_device_from_file(str(path), repeat_playback=False)
+            rs_cfg.enable_device_from_file(str(path), repeat_playback=cfg.loop)
         elif cfg.serial:
             rs_cfg.enable_device(cfg.serial)
         rs_cfg.enable_stream(rs.stream.depth, cfg.width, cfg.height, rs.format.z16, cfg.fps)
@@ -391,7 +393,7 @@ class RealSenseCamera(RGBDCamera):
         depth_m[z == 0] = np.nan
         rgb = np.asanyarray(colour.get_data())
         number = int(colour.get_frame_number())
-        if self._last_number is not None and number > self._last_number + 1:
+        if self._last_number is not None and number > self._last_number + 1:  # not a loop
             self.dropped_frames += number - self._last_number - 1
         self._last_number = number
         self._seq += 1

@@ -9,7 +9,7 @@
     log_dir = "logs/station"   # "" for no recording
     calibration = ""           # a file from `shelfmate calibrate` ("" the design pose)
     [bind]   host = "127.0.0.1"  port = 8080  allowed_hosts = []
-    [camera] view_hz = 2.0  serial = ""
+    [camera] view_hz = 2.0  serial = ""  recording = ""   # a .db3: the driver's dry run
     [arm]    address = ""
     [llm]    enabled = false  model_path = ""
     [stt]    backend = "pocketsphinx"  model_dir = ""
@@ -54,10 +54,16 @@ class CameraConfig:
     view_hz: float = 2.0
     #: The RealSense serial number (real backend).
     serial: str = ""
+    #: A RealSense recording (`shelfmate hw record-sim`) the camera plays, looping, in
+    #: place of the simulated camera: a dry run of the driver (the simulated arm and
+    #: person still act on the simulated shelf, which the recording need not show).
+    recording: str = ""
 
     def __post_init__(self) -> None:
         if not 0 < self.view_hz <= 15:
             raise ConfigError(f"camera.view_hz must be within (0, 15], got {self.view_hz}")
+        if self.recording and not Path(self.recording).is_file():
+            raise ConfigError(f"camera.recording: no file at {self.recording}")
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -149,11 +149,24 @@ class LiveStation:
         if cal is not None:
             camera = {"calibrated_T_shelf_cam": cal.T_shelf_cam, "intrinsics": cal.intrinsics}
             arm = {"calibrated_T_shelf_base": cal.T_shelf_base}
+        camera_spec = DeviceSpec(settings=camera)
+        if self.config.camera.recording:
+            camera_spec = self._recording_camera()
         return RigConfig(
-            camera=DeviceSpec(settings=camera),
+            camera=camera_spec,
             arm=DeviceSpec(settings=arm),
             operator=DeviceSpec(settings={"manual": True}),
         )
+
+    def _recording_camera(self) -> DeviceSpec:
+        """The RealSense driver playing the configured recording at its pace, looping;
+        its pose from the station's calibration, else the one recorded beside it."""
+        from hal.realsense.record import calibration_path
+
+        recording = Path(self.config.camera.recording)
+        calibration = self.config.calibration or str(calibration_path(recording))
+        settings = {"file": str(recording), "real_time": True, "loop": True}
+        return DeviceSpec(backend="realsense", settings={**settings, "calibration": calibration})
 
     def _main(self) -> None:
         try:

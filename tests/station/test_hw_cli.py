@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -45,3 +46,31 @@ def test_perceive_a_missing_recording_is_one_line(tmp_path: Path) -> None:
     assert r.returncode == 2
     assert r.stderr.strip().count("\n") == 0
     assert "no recording at" in r.stderr
+
+
+def test_a_station_dry_run_plays_a_recording_through_the_driver(tmp_path: Path) -> None:
+    from hal.realsense.camera import RealSenseCamera
+    from station.camera_bench import record_sim
+    from station.kiosk.config import config_from_mapping
+    from station.kiosk.live import LiveStation
+
+    path = tmp_path / "dry.db3"
+    record_sim(path, seed=2, boxes=3, frames=2)
+    config = config_from_mapping(
+        {"seed": 2, "boxes": 3, "log_dir": "", "camera": {"recording": str(path)}}
+    )
+    station = LiveStation(config)
+    station.start()
+    try:
+        camera = station.cell.rig.camera
+        assert isinstance(camera, RealSenseCamera)
+        deadline = time.monotonic() + 30
+        seen = camera.read_latest(max_age_s=5.0).seq
+        while seen <= 4:  # more frames than recorded: the recording loops
+            assert time.monotonic() < deadline, "the recording did not loop"
+            time.sleep(0.1)
+            seen = camera.read_latest(max_age_s=5.0).seq
+    finally:
+        station.close()
+    with pytest.raises(ValueError, match=r"camera\.recording: no file"):
+        config_from_mapping({"camera": {"recording": str(tmp_path / "none.db3")}})
