@@ -145,6 +145,7 @@ class RealSenseCamera(RGBDCamera):
         self._turns = quarter_turns(config.rotation_deg)
         self._T = np.eye(4)
         self._pipe: Any = None
+        self._device: Any = None
         self._align: Any = None
         self._intrinsics: Intrinsics | None = None
         self._thread: threading.Thread | None = None
@@ -159,6 +160,9 @@ class RealSenseCamera(RGBDCamera):
         self._ended = False
         #: Device frames lost between two that arrived (from the frame numbers).
         self.dropped_frames = 0
+        #: Pipeline restarts after the camera went silent or failed, and hardware resets.
+        self.reconnects = 0
+        self.hardware_resets = 0
         #: How long each frame took from frameset to Frame (align, convert, turn), ms.
         self.convert_ms: collections.deque[float] = collections.deque(maxlen=1000)
         self.device_info: dict[str, str] = {}
@@ -216,6 +220,8 @@ class RealSenseCamera(RGBDCamera):
         with self._lock:
             self._require_active("read_latest")
             self._drain()
+            if self._error is not None:  # a camera lost is reported, not its last frame
+                self._raise_stream_error()
             if self._latest is None:
                 self._raise_stream_error()
                 raise StaleFrameError("camera: no frame has arrived yet")
@@ -290,6 +296,7 @@ class RealSenseCamera(RGBDCamera):
             raise DeviceError(f"camera: cannot start {self._what()}: {e}{_hint(cfg)}") from e
         self._pipe = pipe
         device = profile.get_device()
+        self._device = device
         if cfg.file:
             playback = device.as_playback()
             playback.set_real_time(cfg.real_time)
@@ -313,37 +320,54 @@ class RealSenseCamera(RGBDCamera):
 
     def _capture(self) -> None:
         """The capture thread: framesets in, converted frames out, until stopped."""
-        tries = 0
-        # A recording is watched for its end every 0.1 s; a camera waits its timeout.
-        wait_ms = int(
-            1e3
-            * (
-                min(0.1, self.config.frame_timeout_s)
-                if self.config.file
-                else self.config.frame_timeout_s
-            )
-        )
+        if self.config.file:
+            self._play()
+        else:
+            self._stream()
+
+    def _play(self) -> None:
+        """A recording: every frame, watching for its end every 0.1 s."""
+        wait_ms = int(1e3 * min(0.1, self.config.frame_timeout_s))
         while not self._stop.is_set():
             try:
                 ok, frames = self._pipe.try_wait_for_frames(wait_ms)
-            except RuntimeError as e:  # the pipeline stopped under us
-                ok, frames = False, None
-                if self._stop.is_set():
-                    return
-                self._error = e
+            except RuntimeError as e:
+                if not self._stop.is_set():
+                    self._error = e
+                return
             if ok:
-                tries = 0
+                self._deliver(self._convert(frames))
+            elif self._playback_stopped():
+                self._ended = True
+                return
+
+    def _stream(self) -> None:
+        """A camera: a silent or failing one is restarted up to ``reconnect_tries``
+        times (the last after a hardware reset), then CommsLost for good."""
+        tries = 0
+        problem: BaseException | None = None
+        wait_ms = int(1e3 * self.config.frame_timeout_s)
+        while not self._stop.is_set():
+            ok, frames = False, None
+            if self._pipe is not None:
+                try:
+                    ok, frames = self._pipe.try_wait_for_frames(wait_ms)
+                except RuntimeError as e:  # the pipeline failed under us (unplugged)
+                    if self._stop.is_set():
+                        return
+                    problem = e
+            if ok:
+                tries, problem = 0, None
                 self._deliver(self._convert(frames))
                 continue
-            if self.config.file:
-                if self._playback_stopped():
-                    self._ended = True
-                    return
-            else:
-                tries += 1
-                if tries > self.config.reconnect_tries or not self._reconnect(tries):
-                    self._error = self._error or TimeoutError("the camera stopped sending frames")
-                    return
+            tries += 1
+            if tries > self.config.reconnect_tries:
+                self._error = problem or TimeoutError(
+                    f"no frame in {tries} tries of {self.config.frame_timeout_s:.1f} s"
+                )
+                return
+            problem = self._reconnect(tries) or problem
+            self.reconnects += 1
 
     def _playback_stopped(self) -> bool:
         rs = import_rs()
@@ -356,19 +380,21 @@ class RealSenseCamera(RGBDCamera):
         except RuntimeError:
             return True
 
-    def _reconnect(self, attempt: int) -> bool:
-        """Restart the pipeline (a hardware reset before the last try)."""
-        last = attempt == self.config.reconnect_tries
+    def _reconnect(self, attempt: int) -> BaseException | None:
+        """Restart the pipeline (a hardware reset before the last try); the error, if
+        it could not be restarted."""
         try:
-            if last and self._pipe is not None:
-                self._pipe.get_active_profile().get_device().hardware_reset()
+            if attempt == self.config.reconnect_tries and self._device is not None:
+                self.hardware_resets += 1
+                self._device.hardware_reset()  # the last camera opened, by its handle
                 self._stop.wait(3.0)  # the camera re-enumerates
             self._close_pipe()
             self._open()
-            return True
+            return None
         except (RuntimeError, DeviceError) as e:
-            self._error = e
-            return attempt < self.config.reconnect_tries
+            self._close_pipe()
+            self._stop.wait(min(1.0, self.config.frame_timeout_s))
+            return e
 
     def _deliver(self, got: _Captured) -> None:
         if self.config.file and not self.config.real_time:

@@ -178,3 +178,93 @@ class TestRealSenseContract(CameraContract):
 
     def advance(self, seconds: float) -> None:
         time.sleep(seconds)
+
+
+class _Cable:
+    """The USB cable of a camera made from a looping recording: pull it, plug it back."""
+
+    def __init__(self) -> None:
+        self.plugged = True
+        self.back_when_restarted = False
+        self.resets = 0
+
+
+class _CablePipe:
+    """The driver's pipeline, seen through the cable: nothing comes while it is out."""
+
+    def __init__(self, pipe: Any, cable: _Cable) -> None:
+        self.pipe, self.cable = pipe, cable
+
+    def try_wait_for_frames(self, timeout_ms: int) -> tuple[bool, Any]:
+        if not self.cable.plugged:
+            time.sleep(timeout_ms / 1e3)
+            return False, None
+        ok, frames = self.pipe.try_wait_for_frames(timeout_ms)
+        return bool(ok), frames
+
+    def stop(self) -> None:
+        self.pipe.stop()
+
+
+class _UnpluggableCamera(RealSenseCamera):
+    """The driver's camera path (restarts, hardware reset) on a looping recording whose
+    cable a test pulls; everything else is the production code."""
+
+    def __init__(self, recording: Path, cable: _Cable) -> None:
+        config = RealSenseCameraConfig(
+            file=str(recording),
+            calibration=str(calibration_path(recording)),
+            real_time=True,
+            loop=True,
+            frame_timeout_s=0.3,
+            reconnect_tries=2,
+        )
+        super().__init__(config, RealClock())
+        self.cable = cable
+
+    def _capture(self) -> None:
+        self._stream()  # as a camera, not as a recording
+
+    def _open(self) -> None:
+        if not self.cable.plugged:
+            if not self.cable.back_when_restarted:
+                raise DeviceError("camera: no device connected")
+            self.cable.plugged = True
+        super()._open()
+        self._pipe = _CablePipe(self._pipe, self.cable)
+        self._device = self  # its hardware reset goes to the cable
+
+    def hardware_reset(self) -> None:
+        self.cable.resets += 1
+
+
+def test_a_camera_that_comes_back_is_restarted_and_streams_again(recording: Path) -> None:
+    cable = _Cable()
+    with _UnpluggableCamera(recording, cable) as cam:
+        before = cam.read().seq
+        cable.plugged, cable.back_when_restarted = False, True
+        deadline = time.monotonic() + 10
+        while cam.reconnects < 1:
+            assert time.monotonic() < deadline, "no restart"
+            time.sleep(0.05)
+        after = cam.read()  # a frame from after the restart
+        assert after.seq > before
+        assert cam.reconnects == 1
+        assert cable.resets == 0  # the first restart needs no reset
+
+
+def test_a_camera_gone_for_good_is_reset_once_then_comms_lost(recording: Path) -> None:
+    from hal.errors import CommsLost
+
+    cable = _Cable()
+    with _UnpluggableCamera(recording, cable) as cam:
+        cam.read()
+        cable.plugged = False
+        deadline = time.monotonic() + 15
+        while cam.reconnects < 2 or cam._error is None:
+            assert time.monotonic() < deadline, "the driver did not give up"
+            time.sleep(0.05)
+        with pytest.raises(CommsLost, match="cleanup"):
+            cam.read_latest(max_age_s=30.0)
+        assert cable.resets == 1  # before the last try
+        assert cam.reconnects == 2
