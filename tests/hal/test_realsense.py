@@ -268,3 +268,19 @@ def test_a_camera_gone_for_good_is_reset_once_then_comms_lost(recording: Path) -
             cam.read_latest(max_age_s=30.0)
         assert cable.resets == 1  # before the last try
         assert cam.reconnects == 2
+
+
+def test_the_driver_loads_no_physics_engine_and_the_cli_no_realsense_sdk() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import sys, hal.realsense.camera, hal.realsense.record\n"
+        "print(','.join(m for m in ('pybullet', 'torch') if m in sys.modules))"
+    )
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == ""  # a camera driver on the kiosk machine needs neither
+    code = "import sys, station.cli\nprint('pyrealsense2' in sys.modules)"
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert r.stdout.strip() == "False"  # imported by the driver when it is used
