@@ -73,6 +73,7 @@ def camera_info_payload(frame: Frame) -> dict[str, Any]:
         "seq": frame.seq,
         "intrinsics": k.to_dict(),
         "T_shelf_cam": [[float(v) for v in row] for row in frame.T_shelf_cam],
+        **({} if frame.device_t_ms is None else {"device_t_ms": frame.device_t_ms}),
     }
 
 

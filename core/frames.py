@@ -31,8 +31,9 @@ class Frame:
         intrinsics: of both images (depth is aligned to colour).
         T_shelf_cam: 4x4 pose of the optical frame (x right, y down, z forward) in the
             shelf frame, from calibration.
-        t_s: capture time on the device's clock.
+        t_s: capture time on the rig's clock.
         seq: frame sequence number, strictly increasing per camera.
+        device_t_ms: the camera's own timestamp (ms), when it has one (for the log).
     """
 
     color: npt.NDArray[np.uint8]
@@ -41,3 +42,4 @@ class Frame:
     T_shelf_cam: npt.NDArray[np.float64]
     t_s: float
     seq: int
+    device_t_ms: float | None = None

@@ -129,7 +129,6 @@ class _Captured:
     """A converted frame and what the device said of it."""
 
     frame: Frame
-    device_t_ms: float
     device_number: int
 
 
@@ -431,9 +430,10 @@ class RealSenseCamera(RGBDCamera):
             T_shelf_cam=self._T.copy(),
             t_s=self.clock.now(),
             seq=self._seq,
+            device_t_ms=float(colour.get_timestamp()),
         )
         self.convert_ms.append((time.perf_counter() - t0) * 1e3)
-        return _Captured(frame, float(colour.get_timestamp()), number)
+        return _Captured(frame, number)
 
 
 def _intrinsics(ri: Any) -> Intrinsics:

@@ -72,6 +72,7 @@ def test_played_back_frames_are_the_simulated_ones(
         err = np.abs(frame.depth_m[both] - truth.depth_m[both])
         assert np.mean(err <= 0.0006) > 0.98
     assert [f.seq for f in got] == [1, 2, 3]
+    assert [f.device_t_ms for f in got] == pytest.approx([1000 / 30, 2000 / 30, 3000 / 30])
     assert all(b.t_s > a.t_s for a, b in itertools.pairwise(got))
 
 
