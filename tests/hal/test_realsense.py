@@ -285,3 +285,21 @@ def test_the_driver_loads_no_physics_engine_and_the_cli_no_realsense_sdk() -> No
     code = "import sys, station.cli\nprint('pyrealsense2' in sys.modules)"
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
     assert r.stdout.strip() == "False"  # imported by the driver when it is used
+
+
+@pytest.mark.parametrize("model", ["brown_conrady", "inverse_brown_conrady"])
+def test_the_lens_distortion_goes_through_the_stream_profile(
+    model: str, sim_frames: list[Frame], tmp_path: Path
+) -> None:
+    from dataclasses import replace
+
+    lens = replace(
+        sim_frames[0].intrinsics, model=model, coeffs=(0.04, -0.01, 0.0012, -0.0008, 0.002)
+    )
+    path = tmp_path / f"{model}.db3"
+    record_frames(path, [replace(f, intrinsics=lens) for f in sim_frames[:1]])
+    with _camera(path) as cam:
+        got = cam.read().intrinsics
+    assert got.model == model
+    assert got.coeffs == pytest.approx(lens.coeffs, abs=1e-6)  # turned there and back
+    assert (got.fx, got.fy, got.cx, got.cy) == pytest.approx((lens.fx, lens.fy, lens.cx, lens.cy))
