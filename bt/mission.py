@@ -196,7 +196,7 @@ class RetreatHome(SkillBehaviour):
     """Go home at the end of a task."""
 
     def make(self) -> Skill:
-        return retreat_home_skill(self.cell.fx)
+        return retreat_home_skill(self.cell.fx, self.cell.config.skills)
 
 
 class AwaitRequest(CellBehaviour):

@@ -162,9 +162,25 @@ def release_skill(fx: Effectors, cfg: SkillConfig | None = None) -> PhasedSkill:
     return PhasedSkill("release", fx, [Release(), MoveLinear("back off", _from_tcp(-c.back_off_m))])
 
 
-def retreat_home_skill(fx: Effectors) -> PhasedSkill:
-    """Joint move to the arm's own home (ArmSpec.home_q_deg)."""
-    return PhasedSkill("retreat home", fx, [MoveJoint("home", fx.arm.spec().home_q_rad)])
+def _homeward(fx: Effectors, c: SkillConfig) -> list[MoveLinear | MoveJoint]:
+    """Straight out of the shelf, straight to the drop zone, then the joint move home
+    (home is at the drop zone: that move stays in front of the shelf). A joint move
+    from a point at the shelf sweeps the cup on a curve that can cut through boxes."""
+    drop = drop_point(c, c.stow_depth_m)
+    return [
+        MoveLinear("back off", _out_of_shelf(c.stow_pull_m)),
+        MoveLinear("to the drop zone", lambda fx: drop),
+        MoveJoint("home", fx.arm.spec().home_q_rad),
+    ]
+
+
+def retreat_home_skill(fx: Effectors, cfg: SkillConfig | None = None) -> PhasedSkill:
+    """To the arm's own home (ArmSpec.home_q_deg): a joint move from the drop zone,
+    else out of the shelf and to the drop zone first."""
+    c = cfg or SkillConfig()
+    if at_drop_zone(fx.arm.state().tcp.position_m, c):
+        return PhasedSkill("retreat home", fx, [MoveJoint("home", fx.arm.spec().home_q_rad)])
+    return PhasedSkill("retreat home", fx, list(_homeward(fx, c)))
 
 
 def stow_skill(fx: Effectors, cfg: SkillConfig | None = None) -> PhasedSkill:
@@ -172,11 +188,13 @@ def stow_skill(fx: Effectors, cfg: SkillConfig | None = None) -> PhasedSkill:
 
     An empty cup already at the drop zone (where every extraction ends) stays there:
     it is out of the shelf and out of the way, and the next extraction starts from
-    there anyway.
+    there anyway. An empty cup elsewhere (an approach was interrupted) turns its
+    vacuum off before it moves, and leaves the shelf straight before it goes home.
     """
     c = cfg or SkillConfig()
     drop = drop_point(c, c.stow_depth_m)
     home = fx.arm.spec().home_q_rad
+    phases: list[MoveLinear | MoveJoint | Release]
     if fx.suction.state().holding:
         phases = [
             MoveLinear("pull out", _out_of_shelf(c.stow_pull_m)),
@@ -187,7 +205,9 @@ def stow_skill(fx: Effectors, cfg: SkillConfig | None = None) -> PhasedSkill:
     elif at_drop_zone(fx.arm.state().tcp.position_m, c):
         phases = []
     else:
-        phases = [MoveJoint("home", home)]
+        # A cup still sucking would grip whatever face it passes on the way out.
+        release: list[Release] = [Release()] if fx.suction.state().vacuum_on else []
+        phases = [*release, *_homeward(fx, c)]
     return PhasedSkill("stow", fx, phases)
 
 

@@ -70,12 +70,12 @@ def test_an_empty_cup_at_the_drop_zone_stows_without_going_home(rig: Rig, scene:
     assert stow.phases == []  # every extraction ends at the drop zone
     assert _run(rig, stow).status is Status.SUCCESS
     assert rig.arm.state().tcp.position_m == pytest.approx(at_drop, abs=1e-3)
-    # Anywhere else an empty cup's stow is the move home.
+    # Anywhere else an empty cup leaves the shelf straight, then goes home.
     rig.arm.move_linear(Pose((0.5, -0.5, 0.8), TOOL_INTO_SHELF))
     while rig.arm.state().moving:
         rig.clock.advance(0.1)  # type: ignore[attr-defined]
     away = stow_skill(fx)
-    assert [p.name for p in away.phases] == ["home"]
+    assert [p.name for p in away.phases] == ["back off", "to the drop zone", "home"]
     assert _run(rig, away).status is Status.SUCCESS
     assert stow_skill(fx).phases == []
 
@@ -165,3 +165,29 @@ def test_a_box_with_another_on_it_is_not_lifted() -> None:
     )
     assert BoxTarget.of(scene.box(1), loaded=True).lift_m == 0.0
     assert BoxTarget.of(scene.box(2)).lift_m > 0.0
+
+
+def test_an_approach_cut_short_stows_without_sweeping_the_cup_through_the_shelf(
+    rig: Rig, scene: Scene
+) -> None:
+    # Clear 15: a replan stopped the guarded approach with the vacuum on; the stow's
+    # joint move home swept the sucking cup through the shelf, took a box along and
+    # brought the stack down. Now the vacuum goes off and the cup backs straight out.
+    fx = Effectors(rig.arm, rig.suction)
+    low = min(scene.boxes, key=lambda b: (b.bottom_z, b.position[0]))
+    skill = extract_skill(fx, BoxTarget.of(low))
+    skill.start()
+    for _ in range(600):
+        if skill.poll().phase == "contact":
+            break
+        rig.clock.advance(0.1)  # type: ignore[attr-defined]
+    skill.cancel()
+    assert rig.suction.state().vacuum_on and not rig.suction.state().holding
+    assert rig.runtime is not None
+    before = {b: rig.runtime.world.pose(b).position_m for b in rig.runtime.world.box_ids()}
+    stow = stow_skill(fx)
+    assert [p.name for p in stow.phases][:2] == ["release", "back off"]
+    assert _run(rig, stow).status is Status.SUCCESS
+    assert not rig.suction.state().vacuum_on
+    for b, p in before.items():
+        assert np.linalg.norm(np.subtract(rig.runtime.world.pose(b).position_m, p)) < 0.005
