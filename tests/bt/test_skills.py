@@ -182,7 +182,8 @@ def test_an_approach_cut_short_stows_without_sweeping_the_cup_through_the_shelf(
             break
         rig.clock.advance(0.1)  # type: ignore[attr-defined]
     skill.cancel()
-    assert rig.suction.state().vacuum_on and not rig.suction.state().holding
+    assert rig.suction.state().vacuum_on
+    assert not rig.suction.state().holding
     assert rig.runtime is not None
     before = {b: rig.runtime.world.pose(b).position_m for b in rig.runtime.world.box_ids()}
     stow = stow_skill(fx)
