@@ -424,8 +424,8 @@ class RealSenseCamera(RGBDCamera):
         self._seq += 1
         assert self._intrinsics is not None
         frame = Frame(
-            color=rotate_image(rgb, self._turns).astype(np.uint8),
-            depth_m=rotate_image(depth_m, self._turns).astype(np.float32),
+            color=np.asarray(rotate_image(rgb, self._turns), dtype=np.uint8),
+            depth_m=np.asarray(rotate_image(depth_m, self._turns), dtype=np.float32),
             intrinsics=self._intrinsics,
             T_shelf_cam=self._T.copy(),
             t_s=self.clock.now(),
