@@ -169,19 +169,24 @@ def infer_hidden_supports(
     return scene.replace_boxes(list(boxes.values())), repairs
 
 
+def _boxes_below(box: Box, boxes: dict[int, Box]) -> list[Box]:
+    """Boxes that start lower than this one and overlap its footprint: what may carry it."""
+    return [
+        other
+        for other in boxes.values()
+        if other.id != box.id
+        and other.bottom_z < box.bottom_z - CONTACT_TOL_M
+        and footprint_overlap_m2(box, other) >= MIN_CONTACT_AREA_M2
+    ]
+
+
 def _highest_below(box: Box, boxes: dict[int, Box], scene: Scene) -> float:
     """Top of the highest board, or box that starts lower, under this box's footprint.
 
     It may be above this box's bottom (the two interpenetrate).
     """
     tops = [z for z in scene.shelf.boards if z <= box.bottom_z + CONTACT_TOL_M]
-    for other in boxes.values():
-        if (
-            other.id != box.id
-            and other.bottom_z < box.bottom_z - CONTACT_TOL_M
-            and footprint_overlap_m2(box, other) >= MIN_CONTACT_AREA_M2
-        ):
-            tops.append(other.top_z)
+    tops += [other.top_z for other in _boxes_below(box, boxes)]
     return max(tops, default=0.0)
 
 
@@ -214,14 +219,9 @@ def _snap_all(
 def _support_height(box: Box, boxes: dict[int, Box], scene: Scene, snap_m: float) -> float | None:
     """Highest board or box top within ``snap_m`` above or below this box's bottom."""
     candidates = [z for z in scene.shelf.boards if abs(z - box.bottom_z) <= snap_m]
-    for other in boxes.values():
-        if other.id == box.id or other.bottom_z >= box.bottom_z - CONTACT_TOL_M:
-            continue  # only boxes that start below this one can carry it
-        if (
-            abs(other.top_z - box.bottom_z) <= snap_m
-            and footprint_overlap_m2(box, other) >= MIN_CONTACT_AREA_M2
-        ):
-            candidates.append(other.top_z)
+    candidates += [
+        o.top_z for o in _boxes_below(box, boxes) if abs(o.top_z - box.bottom_z) <= snap_m
+    ]
     return max(candidates) if candidates else None
 
 
@@ -240,13 +240,7 @@ def _level_all(
         box = boxes[box_id]
         if any(abs(z - box.bottom_z) <= tol_m for z in scene.shelf.boards):
             continue  # a board carries any box
-        below = [
-            o
-            for o in boxes.values()
-            if o.id != box.id
-            and o.bottom_z < box.bottom_z - CONTACT_TOL_M
-            and footprint_overlap_m2(box, o) >= MIN_CONTACT_AREA_M2
-        ]
+        below = _boxes_below(box, boxes)
         resting = [o for o in below if abs(o.top_z - box.bottom_z) <= tol_m]
         lower = [o for o in below if tol_m < box.bottom_z - o.top_z <= level_m]
         if not resting or not lower or _balanced(box, resting):
