@@ -124,14 +124,6 @@ class RealSenseCameraConfig:
             raise ConfigError("T_shelf_cam must be 4 rows of 4 numbers")
 
 
-@dataclass(frozen=True)
-class _Captured:
-    """A converted frame and what the device said of it."""
-
-    frame: Frame
-    device_number: int
-
-
 class RealSenseCamera(RGBDCamera):
     """A D455 through pyrealsense2's pipeline (a camera or a recording)."""
 
@@ -150,8 +142,8 @@ class RealSenseCamera(RGBDCamera):
         self._thread: threading.Thread | None = None
         self._stop = threading.Event()
         #: Live: the newest frame only. Playback (not real time): every frame, in order.
-        self._frames: queue.Queue[_Captured] = queue.Queue(maxsize=1)
-        self._latest: _Captured | None = None
+        self._frames: queue.Queue[Frame] = queue.Queue(maxsize=1)
+        self._latest: Frame | None = None
         self._handed: int = 0  # seq of the last frame read() handed out
         self._seq = 0
         self._last_number: int | None = None
@@ -210,9 +202,9 @@ class RealSenseCamera(RGBDCamera):
             deadline = time.monotonic() + self.config.frame_timeout_s
             while True:
                 got = self._take(deadline)
-                if got.frame.seq > self._handed:
-                    self._handed = got.frame.seq
-                    return got.frame
+                if got.seq > self._handed:
+                    self._handed = got.seq
+                    return got
 
     def read_latest(self, max_age_s: float) -> Frame:
         """The newest frame, new or not; StaleFrameError when older than ``max_age_s``."""
@@ -224,7 +216,7 @@ class RealSenseCamera(RGBDCamera):
             if self._latest is None:
                 self._raise_stream_error()
                 raise StaleFrameError("camera: no frame has arrived yet")
-            frame = self._latest.frame
+            frame = self._latest
             age = self.clock.now() - frame.t_s
             if age > max_age_s:
                 raise StaleFrameError(
@@ -233,7 +225,7 @@ class RealSenseCamera(RGBDCamera):
             self._handed = max(self._handed, frame.seq)
             return frame
 
-    def _take(self, deadline: float) -> _Captured:
+    def _take(self, deadline: float) -> Frame:
         while True:
             try:
                 got = self._frames.get(timeout=min(0.05, max(0.0, deadline - time.monotonic())))
@@ -395,7 +387,7 @@ class RealSenseCamera(RGBDCamera):
             self._stop.wait(min(1.0, self.config.frame_timeout_s))
             return e
 
-    def _deliver(self, got: _Captured) -> None:
+    def _deliver(self, got: Frame) -> None:
         if self.config.file and not self.config.real_time:
             while not self._stop.is_set():  # back-pressure: every frame is read once
                 try:
@@ -408,7 +400,7 @@ class RealSenseCamera(RGBDCamera):
             self._frames.get_nowait()  # live: only the newest frame is worth reading
         self._frames.put_nowait(got)
 
-    def _convert(self, frames: Any) -> _Captured:
+    def _convert(self, frames: Any) -> Frame:
         t0 = time.perf_counter()
         aligned = self._align.process(frames)
         depth, colour = aligned.get_depth_frame(), aligned.get_color_frame()
@@ -433,7 +425,7 @@ class RealSenseCamera(RGBDCamera):
             device_t_ms=float(colour.get_timestamp()),
         )
         self.convert_ms.append((time.perf_counter() - t0) * 1e3)
-        return _Captured(frame, number)
+        return frame
 
 
 def _intrinsics(ri: Any) -> Intrinsics:
