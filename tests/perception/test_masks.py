@@ -11,14 +11,17 @@ from perception.segment import Detection
 RED, YELLOW = (170, 20, 20), (200, 170, 30)
 
 
-def _small_red_box_on_a_wide_yellow_one() -> tuple[np.ndarray, Detection, Detection]:
-    """An image with a red box (rows 10-39) on a yellow one (rows 40-89), and the
-    masks a segmenter gave: the yellow one bled up over the red box's lower 20 rows."""
+def _small_red_box_on_a_wide_yellow_one(
+    bleed_from: int = 20, yellow_to: int = 90
+) -> tuple[np.ndarray, Detection, Detection]:
+    """An image with a red box (rows 10-39) on a yellow one (rows 40 to ``yellow_to``),
+    and the masks a segmenter gave: the yellow one bled up over the red box from row
+    ``bleed_from``."""
     rgb = np.zeros((100, 120, 3), dtype=np.uint8)
     rgb[10:40, 50:80] = RED
-    rgb[40:90, 10:110] = YELLOW
+    rgb[40:yellow_to, 10:110] = YELLOW
     yellow = np.zeros(rgb.shape[:2], dtype=bool)
-    yellow[20:90, 10:110] = True
+    yellow[bleed_from:yellow_to, 10:110] = True
     red = np.zeros_like(yellow)
     red[10:40, 50:80] = True
     return rgb, Detection(yellow, "box", 0.48), Detection(red, "box", 0.46)
@@ -62,12 +65,6 @@ def test_a_noisy_duplicate_of_one_colour_is_suppressed() -> None:
 def test_a_small_box_mostly_inside_anothers_bleed_keeps_its_pixels() -> None:
     # The yellow mask covers three quarters of the red box: the yellow median must come
     # from the pixels only it holds, or it turns red and takes the red box's pixels.
-    rgb = np.zeros((100, 120, 3), dtype=np.uint8)
-    rgb[10:40, 50:80] = RED
-    rgb[40:60, 10:110] = YELLOW
-    yellow = np.zeros(rgb.shape[:2], dtype=bool)
-    yellow[18:60, 10:110] = True
-    red = np.zeros_like(yellow)
-    red[10:40, 50:80] = True
-    _, red_px = exclusive_masks([yellow, red], lab_image(rgb))
-    assert red_px.sum() == red.sum()
+    rgb, yellow, red = _small_red_box_on_a_wide_yellow_one(bleed_from=18, yellow_to=60)
+    _, red_px = exclusive_masks([yellow.mask, red.mask], lab_image(rgb))
+    assert red_px.sum() == red.mask.sum()
