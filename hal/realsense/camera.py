@@ -329,6 +329,12 @@ class RealSenseCamera(RGBDCamera):
             if ok:
                 self._deliver(self._convert(frames))
             elif self._playback_stopped():
+                # Stopped can show before the pipeline has handed over its last
+                # framesets (seen on a loaded machine): wait one timeout for them.
+                ok, frames = self._pipe.try_wait_for_frames(int(500 * self.config.frame_timeout_s))
+                if ok:
+                    self._deliver(self._convert(frames))
+                    continue
                 self._ended = True
                 return
 

@@ -50,6 +50,7 @@ def recording(sim_frames: list[Frame], tmp_path_factory: pytest.TempPathFactory)
 
 def _camera(path: Path, calibrated_by: Path | None = None, **settings: Any) -> RealSenseCamera:
     calibration = calibration_path(calibrated_by or path)
+    settings = {"frame_timeout_s": 5.0, **settings}  # a loaded machine is slow per frame
     config = RealSenseCameraConfig(file=str(path), calibration=str(calibration), **settings)
     return RealSenseCamera(config, RealClock())
 
