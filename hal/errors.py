@@ -15,6 +15,7 @@ hierarchy. Each error is also a builtin where one fits::
         │   ├── DeviceTimeout (TimeoutError)    no answer in time
         │   ├── CommsLost (ConnectionError)     the link is down until reconfigured
         │   ├── ProtectiveStop                  the arm stopped itself; needs reset_fault()
+        │   │   └── EmergencyStop               someone pressed the cell's e-stop button
         │   ├── VacuumLost                      the suction cup lost its grip
         │   ├── UnreachableError (ValueError)   a pose the arm cannot reach
         │   └── TaskRefused                     the (simulated) person cannot do that
@@ -69,6 +70,10 @@ class CommsLost(DeviceError, ConnectionError):
 
 class ProtectiveStop(DeviceError):
     """The arm stopped itself; a person must reset_fault() before it moves again."""
+
+
+class EmergencyStop(ProtectiveStop):
+    """The cell's emergency stop was pressed; release it, then reset_fault()."""
 
 
 class VacuumLost(DeviceError):

@@ -37,8 +37,14 @@ BACKENDS: dict[str, dict[str, tuple[str, str]]] = {
             "hal.realsense.camera:RealSenseCameraConfig",
         ),
     },
-    "arm": {"sim": ("hal.sim.arm:SimArm", "hal.sim.arm:SimArmConfig")},
-    "suction": {"sim": ("hal.sim.suction:SimSuction", "hal.sim.suction:SimSuctionConfig")},
+    "arm": {
+        "sim": ("hal.sim.arm:SimArm", "hal.sim.arm:SimArmConfig"),
+        "doosan": ("hal.doosan.arm:DoosanArm", "hal.doosan.arm:DoosanArmConfig"),
+    },
+    "suction": {
+        "sim": ("hal.sim.suction:SimSuction", "hal.sim.suction:SimSuctionConfig"),
+        "doosan": ("hal.doosan.suction:DoosanSuction", "hal.doosan.suction:DoosanSuctionConfig"),
+    },
     "operator": {
         "sim": ("hal.sim.operator:SimOperator", "hal.sim.operator:SimOperatorConfig"),
         "station": (

@@ -1,0 +1,1 @@
+"""The DRL program that runs on the controller (package data)."""

@@ -1,0 +1,1 @@
+"""An emulated Doosan controller: the shipped DRL program on CPython, for tests and dry runs."""
