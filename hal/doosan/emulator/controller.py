@@ -15,6 +15,7 @@ while one is served is refused (the program serves one client at a time).
 from __future__ import annotations
 
 import contextlib
+import queue
 import re
 import select
 import socket
@@ -105,6 +106,8 @@ class _Runtime:
         self._replies = 0
         self._err_done = False
         self._refused = 0
+        self._late: queue.Queue[tuple[float, socket.socket, bytes]] = queue.Queue()
+        self._late_thread: threading.Thread | None = None
         self._words: dict[int, str] = {}  # seq -> command word (for err injection)
         #: Set while the program waits for a client in server_socket_open.
         self.listening = threading.Event()
@@ -201,14 +204,29 @@ class _Runtime:
         self._replies += 1
         if f.lose_replies_every is not None and self._replies % f.lose_replies_every == 0:
             return 0
-        if f.reply_delay_ms:
-            time.sleep(f.reply_delay_ms / 1000)
         data = self._maybe_err(data)
+        if f.reply_delay_ms:  # latency on the wire: the program's loop goes on meanwhile
+            self._late.put((time.monotonic() + f.reply_delay_ms / 1000, sock, data))
+            if self._late_thread is None:
+                self._late_thread = threading.Thread(target=self._send_late, daemon=True)
+                self._late_thread.start()
+            return 0
         try:
             sock.sendall(data)
         except OSError:
             return -1
         return 0
+
+    def _send_late(self) -> None:
+        """Deliver delayed replies in order, each at its time."""
+        while not self.halted.is_set():
+            try:
+                due_s, sock, data = self._late.get(timeout=0.1)
+            except queue.Empty:
+                continue
+            time.sleep(max(0.0, due_s - time.monotonic()))
+            with contextlib.suppress(OSError):
+                sock.sendall(data)
 
     def server_socket_close(self, sock: socket.socket) -> None:
         with contextlib.suppress(OSError):
