@@ -40,6 +40,10 @@ BACKENDS: dict[str, dict[str, tuple[str, str]]] = {
     "arm": {
         "sim": ("hal.sim.arm:SimArm", "hal.sim.arm:SimArmConfig"),
         "doosan": ("hal.doosan.arm:DoosanArm", "hal.doosan.arm:DoosanArmConfig"),
+        "doosan-emulated": (
+            "hal.doosan.emulated:EmulatedDoosanArm",
+            "hal.doosan.emulated:EmulatedDoosanArmConfig",
+        ),
     },
     "suction": {
         "sim": ("hal.sim.suction:SimSuction", "hal.sim.suction:SimSuctionConfig"),

@@ -200,11 +200,14 @@ def run_scenario(
     roles: str | None = None,
     log: Path | None = None,
     live: LiveView | None = None,
+    arm: str = "sim",
 ) -> Result:
     """Run the tree on a fresh simulated cell until the task ends (or ``max_s``).
 
     With ``log``, every tick, frame and event goes to that MCAP recording; with
     ``live``, to that Foxglove live view too (and the run keeps to the wall clock).
+    With ``arm="doosan"`` the arm and cup are the Doosan driver, talking to the shipped
+    DRL program on an emulated controller that moves the simulated arm (wall clock).
     """
     cell_cfg = sc.cell if roles is None else replace(sc.cell, roles=roles)
     settings = {k: dict(v) for k, v in sc.hal_settings.items()}
@@ -217,6 +220,14 @@ def run_scenario(
         camera=DeviceSpec(settings={"seed": sc.seed, **settings.get("camera", {})}),
         suction=DeviceSpec(settings=settings.get("suction", {})),
     )
+    if arm == "doosan":
+        rig_cfg = replace(
+            rig_cfg,
+            arm=DeviceSpec(backend="doosan-emulated", settings={"seed": sc.seed}),
+            suction=DeviceSpec(backend="doosan"),
+        )
+    elif arm != "sim":
+        raise ValueError(f"arm must be sim or doosan, got {arm!r}")
     start = {b.id: np.asarray(b.position) for b in sc.scene.boxes}
     with create_rig(rig_cfg, scene=sc.scene) as rig:
         cell = Cell(rig, cell_cfg, perceiver)
@@ -302,17 +313,18 @@ def run_demo(
     boxes: int = 10,
     log: Path | None = None,
     live: LiveView | None = None,
+    arm: str = "sim",
 ) -> Result:
     """A scenario; for ``clear``, also the same seed robot-only and human-only."""
     perceiver = perceiver or Perceiver()
     sc = make_scenario(name, seed, boxes=boxes)
-    result = run_scenario(sc, perceiver=perceiver, log=log, live=live)
+    result = run_scenario(sc, perceiver=perceiver, log=log, live=live, arm=arm)
     if name == "clear" and compare:
         # A comparison run that failed ended early: its time is not the time to clear
         # the shelf alone (the person alone cannot hold a box while taking another).
         alone_s: dict[str, float] = {}
         for roles in ("robot", "human"):
-            alone = run_scenario(sc, perceiver=perceiver, roles=roles)
+            alone = run_scenario(sc, perceiver=perceiver, roles=roles, arm=arm)
             if alone.success:
                 alone_s[roles] = alone.makespan_s
             else:

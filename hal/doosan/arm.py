@@ -22,6 +22,7 @@ import contextlib
 import math
 import time
 from dataclasses import dataclass, field
+from typing import ClassVar
 
 import numpy as np
 
@@ -148,7 +149,7 @@ def check_hello(hello: Hello, config: DoosanArmConfig) -> None:
 class DoosanArm(Arm):
     """A Doosan arm driven through the shelfmate DRL program over TCP."""
 
-    needs = ("clock",)
+    needs: ClassVar[tuple[str, ...]] = ("clock",)
 
     def __init__(self, config: DoosanArmConfig, clock: Clock) -> None:
         super().__init__(config.faults)

@@ -84,6 +84,8 @@ class DrlLink:
         #: Heartbeat round-trip times (s), newest last.
         self.rtts_s: deque[float] = deque(maxlen=500)
         self.done_seq = 0
+        #: The longest the controller has been silent on this link (s).
+        self.max_silence_s = 0.0
 
     # --- open / close ------------------------------------------------------------
     def open(self) -> Hello:
@@ -249,6 +251,7 @@ class DrlLink:
                 self._lose(f"{self.name}: the controller closed the link")
                 return
             now = time.monotonic()
+            self.max_silence_s = max(self.max_silence_s, now - self._last_rx)
             self._last_rx = now
             buf += data
             *lines, buf = buf.split(b"\n")
@@ -280,14 +283,25 @@ class DrlLink:
             self.errors.append(reply)
 
     def _beat_loop(self) -> None:
+        """Heartbeats every heartbeat_s; between them, wake exactly when the silence
+        would exceed silence_timeout_s (so the loss is seen on time, not a beat late)."""
         c = self.config
-        while not self._closing.wait(c.heartbeat_s):
-            silent_s = time.monotonic() - self._last_rx
-            if silent_s > c.silence_timeout_s:
+        next_beat = time.monotonic() + c.heartbeat_s
+        while True:
+            now = time.monotonic()
+            deadline = self._last_rx + c.silence_timeout_s
+            if self._closing.wait(max(0.0, min(next_beat, deadline) - now)):
+                return
+            now = time.monotonic()
+            silent_s = now - self._last_rx
+            if silent_s >= c.silence_timeout_s:
                 self._lose(
                     f"{self.name}: no message from the controller for {silent_s * 1000:.0f} ms"
                 )
                 return
+            if now < next_beat:
+                continue
+            next_beat = now + c.heartbeat_s
             seq = self._next_seq()
             w = _Waiter()
             w.sent_ns = time.monotonic_ns()

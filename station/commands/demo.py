@@ -58,6 +58,13 @@ def register(sub: SubParsers) -> None:
         default="auto",
         help="perception's segmenter (default auto: YOLO, else the geometric one)",
     )
+    d.add_argument(
+        "--arm",
+        choices=("sim", "doosan"),
+        default="sim",
+        help="sim: the simulated arm; doosan: the Doosan driver and the shipped DRL program "
+        "on an emulated controller that moves the simulated arm (wall clock: real time)",
+    )
     d.add_argument("--json", action="store_true", help="print one JSON object")
     d.set_defaults(func=run_demo_cmd)
 
@@ -123,6 +130,7 @@ def _run_all(
             boxes=args.boxes,
             log=_log_path(args.log, name, len(names) > 1),
             live=live,
+            arm=args.arm,
         )
         if not args.json:
             _print_result(r.to_json())

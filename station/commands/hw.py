@@ -26,7 +26,7 @@ NO_CAMERA_HINT = (
 
 def register(sub: SubParsers) -> None:
     hw = group(sub, "hw", "the real cell's devices: check them, record the simulator as one")
-    c = hw.add_parser("check", help="list the RealSense cameras connected")
+    c = hw.add_parser("check", help="list the RealSense cameras; check the Doosan controller")
     c.add_argument("--json", action="store_true", help="print one JSON object")
     c.set_defaults(func=run_check)
     r = hw.add_parser("record-sim", help="record the simulated shelf as a D455 streams it")
@@ -38,7 +38,26 @@ def register(sub: SubParsers) -> None:
     r.add_argument("--json", action="store_true", help="print one JSON object")
     r.set_defaults(func=run_record_sim)
 
+    c.add_argument(
+        "--arm",
+        default=None,
+        metavar="HOST:PORT",
+        help="also check the Doosan controller's DRL program there (never arms it)",
+    )
+    c.add_argument("--config", default=None, help="a station TOML: check its camera and arm")
+    e = hw.add_parser("emulate", help="serve the DRL program on an emulated controller")
+    e.add_argument("--port", type=int, default=20002, help="port on 127.0.0.1 (0: any free)")
+    e.add_argument("--watchdog-ms", type=int, default=200, help="the program's WATCHDOG_MS")
+    e.add_argument("--events", default=None, help="append stop() calls and sessions (JSONL)")
+    e.set_defaults(func=run_emulate)
+
     b = group(sub, "bench", "benchmarks (measured side by side in one run)")
+    bh = b.add_parser("hw", help="the Doosan link: stop latency, watchdog, link-loss detection")
+    bh.add_argument("--stops", type=int, default=1000)
+    bh.add_argument("--kills", type=int, default=50, help="client processes killed (and frozen)")
+    bh.add_argument("--silences", type=int, default=50, help="times the controller goes silent")
+    bh.add_argument("--json", action="store_true", help="print one JSON object")
+    bh.set_defaults(func=run_bench_hw)
     bc = b.add_parser("camera", help="perception through the RealSense driver vs direct")
     bc.add_argument("--seeds", default="0-4", help="seed range A-B or list")
     bc.add_argument("--boxes", type=int, default=10)
@@ -48,6 +67,110 @@ def register(sub: SubParsers) -> None:
 
 
 def run_check(args: argparse.Namespace) -> dict[str, Any]:
+    result = _check_cameras(args.json)
+    arm = _arm_config(args)
+    if arm is not None:
+        from station.doosan_tools import check_controller
+
+        report = check_controller(arm)
+        if not args.json:
+            _print_arm(report)
+        result["arm"] = report
+    return result
+
+
+def _arm_config(args: argparse.Namespace) -> Any:
+    """The Doosan arm's config from --arm or the station config's [arm] (None: neither)."""
+    from hal.doosan.arm import DoosanArmConfig
+
+    if args.config:
+        from station.kiosk.config import load_config
+
+        station = load_config(Path(args.config))
+        a = station.arm
+        if not a.address:
+            return None
+        host, port = a.host_port()
+        cal = station.load_calibration()
+        return DoosanArmConfig(
+            host=host,
+            port=port,
+            tcp_name=a.tcp_name,
+            tcp_offset_mm=a.tcp_offset_mm,
+            valve_do=a.valve_do,
+            vacuum_di=a.vacuum_di,
+            calibrated_T_shelf_base=cal.T_shelf_base if cal is not None else None,
+        )
+    if args.arm:
+        host, sep, port = args.arm.rpartition(":")
+        if not sep or not port.isdigit():
+            raise ValueError(f"--arm must be HOST:PORT, got {args.arm!r}")
+        return DoosanArmConfig(host=host, port=int(port))
+    return None
+
+
+def _print_arm(r: dict[str, Any]) -> None:
+    if not r.get("reachable", True) or "version" not in r:
+        print(f"arm at {r['address']}: not ready: {r['why']}")
+        return
+    rtt = r["rtt_ms"]
+    print(
+        f"arm at {r['address']}: {r['version']}, robot {r['robot_state']}, watchdog "
+        f"{r['watchdog_ms']} ms, TCP {r['tcp_m']} m"
+    )
+    print(
+        f"  valve DO {r['valve_do']['index']} {'on' if r['valve_do']['on'] else 'off'}, vacuum "
+        f"DI {r['vacuum_di']['index']} {'on' if r['vacuum_di']['on'] else 'off'}; round trip "
+        f"median {rtt.get('median')} ms, max {rtt.get('max')} ms over {rtt['n']}"
+    )
+    print("  ready to arm" if r["ready_to_arm"] else f"  not ready to arm: {r['why']}")
+
+
+def run_emulate(args: argparse.Namespace) -> dict[str, Any]:
+    from station.doosan_tools import serve_emulator
+
+    def ready(port: int) -> None:
+        print(
+            f"emulated Doosan controller: shelfmate_server.drl on 127.0.0.1:{port} (watchdog "
+            f"{args.watchdog_ms} ms); Ctrl-C stops it",
+            flush=True,
+        )
+
+    events = Path(args.events) if args.events else None
+    serve_emulator(port=args.port, watchdog_ms=args.watchdog_ms, events=events, on_ready=ready)
+    return {}
+
+
+def run_bench_hw(args: argparse.Namespace) -> dict[str, Any]:
+    from station.doosan_tools import bench_hw
+
+    for name in ("stops", "kills", "silences"):
+        if getattr(args, name) < 1:
+            raise ValueError(f"--{name} must be >= 1")
+    r = bench_hw(stops=args.stops, kills=args.kills, silences=args.silences)
+    if not args.json:
+        s, lost = r["stop"]["latency_ms"], r["comms_lost"]
+        print(
+            f"stop(): PC -> controller stop() median {s['median']} ms, p99 {s['p99']} ms, "
+            f"max {s['max']} ms over {r['stop']['matched']} (target p99 <= 20 ms)"
+        )
+        for how, w in r["watchdog"].items():
+            g = w["stop_after_last_message_ms"]
+            print(
+                f"client {how}: controller stopped median {g.get('median')} ms, max "
+                f"{g.get('max')} ms after its last message; {w['motions_past_250_ms']} of "
+                f"{w['clients']} motions past 250 ms"
+            )
+        d = lost["detected_ms"]
+        print(
+            f"controller silent: CommsLost after median {d['median']} ms, max {d['max']} ms; "
+            f"{lost['within_client_timeout']} within 250 ms; moved before re-arm: "
+            f"{lost['moved_before_rearm']}"
+        )
+    return r
+
+
+def _check_cameras(as_json: bool) -> dict[str, Any]:
     from hal.realsense.camera import import_rs
 
     rs = import_rs()
@@ -65,7 +188,7 @@ def run_check(args: argparse.Namespace) -> dict[str, Any]:
                     v = p.as_video_stream_profile()
                     modes.add(f"{p.stream_name()} {v.width()}x{v.height()}@{p.fps()} {p.format()}")
         cameras.append({**info, "modes": sorted(modes)})
-    if not args.json:
+    if not as_json:
         if not cameras:
             print(NO_CAMERA_HINT)
         for cam in cameras:

@@ -2,7 +2,7 @@
 
 ::
 
-    backend = "sim"            # sim | real (real: not available yet)
+    backend = "sim"            # sim | real (the Doosan arm + cup, a RealSense or a recording)
     seed = 0
     boxes = 10
     roles = "shared"           # shared | robot | human
@@ -10,7 +10,8 @@
     calibration = ""           # a file from `shelfmate calibrate` ("" the design pose)
     [bind]   host = "127.0.0.1"  port = 8080  allowed_hosts = []
     [camera] view_hz = 2.0  serial = ""  recording = ""   # a .db3: the driver's dry run
-    [arm]    address = ""
+    [arm]    address = ""  tcp_name = "suction"  tcp_offset_mm = [0, 0, 0]
+             valve_do = 1  vacuum_di = 1     # the suction valve output, vacuum-switch input
     [llm]    enabled = false  model_path = ""
     [stt]    backend = "pocketsphinx"  model_dir = ""
     [tts]    enabled = true  voice = "gmw/en-us"
@@ -68,8 +69,25 @@ class CameraConfig:
 
 @dataclass(frozen=True, kw_only=True)
 class ArmConfig:
-    #: The controller's address, host:port (real backend).
+    #: The controller's address, host:port (real backend): where shelfmate_server.drl
+    #: listens (`shelfmate hw emulate` serves it on 127.0.0.1 for a dry run).
     address: str = ""
+    #: What the controller's program must report (its TCP_NAME / TCP_OFFSET_MM settings).
+    tcp_name: str = "suction"
+    tcp_offset_mm: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    #: The suction's wiring on the controller: valve output, vacuum-switch input.
+    valve_do: int = 1
+    vacuum_di: int = 1
+
+    def __post_init__(self) -> None:
+        if self.address:
+            self.host_port()
+
+    def host_port(self) -> tuple[str, int]:
+        host, sep, port = self.address.rpartition(":")
+        if not sep or not host or not port.isdigit():
+            raise ConfigError(f"arm.address must be host:port, got {self.address!r}")
+        return host, int(port)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -164,10 +182,7 @@ class StationConfig:
         if self.backend not in ("sim", "real"):
             raise ConfigError(f"backend {self.backend!r} is unknown (allowed: sim, real)")
         if self.backend == "real":
-            raise ConfigError(
-                "backend 'real' is not available yet (the Doosan and RealSense drivers are "
-                "not wired into the station); use backend = 'sim'"
-            )
+            self._check_real()
         if self.roles not in ("shared", "robot", "human"):
             raise ConfigError(f"roles {self.roles!r} is unknown (allowed: shared, robot, human)")
         if not 1 <= self.boxes <= 40:
@@ -184,6 +199,27 @@ class StationConfig:
                 load_calibration(Path(self.calibration))
             except CalibrationError as e:
                 raise ConfigError(f"calibration: {e}") from e
+
+    def _check_real(self) -> None:
+        """The real cell needs the controller's address, a camera, a calibration, and
+        no plain passwords."""
+        if not self.arm.address:
+            raise ConfigError("backend 'real' needs arm.address (the controller, host:port)")
+        if not (self.camera.serial or self.camera.recording):
+            raise ConfigError(
+                "backend 'real' needs camera.serial (a RealSense) or camera.recording (a .db3)"
+            )
+        if not self.calibration:
+            raise ConfigError(
+                "backend 'real' needs calibration (a file from `shelfmate calibrate`): the "
+                "design pose is not where a real camera and arm stand"
+            )
+        plain = [u.name for u in self.users if u.password]
+        if plain:
+            raise ConfigError(
+                f"users {', '.join(plain)}: plain passwords are for the simulated backend; "
+                "give password_hash instead (docs/hardware.md says how to make one)"
+            )
 
     def load_calibration(self) -> Calibration | None:
         """The station's calibration (validated at start), or None for the design pose."""

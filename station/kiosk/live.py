@@ -142,7 +142,11 @@ class LiveStation:
 
     def _rig_config(self) -> RigConfig:
         """The simulated cell; with a calibration, the robot believes it (the simulated
-        truth stays the design pose, so the difference is the calibration's error)."""
+        truth stays the design pose, so the difference is the calibration's error).
+        Backend ``real``: the Doosan arm and cup, the RealSense (or a recording), and
+        the station's person (:meth:`_real_rig_config`)."""
+        if self.config.backend == "real":
+            return self._real_rig_config()
         camera: dict[str, Any] = {}
         arm: dict[str, Any] = {}
         cal = self.config.load_calibration()
@@ -158,6 +162,33 @@ class LiveStation:
             operator=DeviceSpec(settings={"manual": True}),
         )
 
+    def _real_rig_config(self) -> RigConfig:
+        """The real cell: every device real (a recording may stand in for the camera)."""
+        cal = self.config.load_calibration()
+        assert cal is not None  # the config requires one for backend real
+        a = self.config.arm
+        host, port = a.host_port()
+        arm = {
+            "host": host,
+            "port": port,
+            "calibrated_T_shelf_base": cal.T_shelf_base,
+            "tcp_name": a.tcp_name,
+            "tcp_offset_mm": a.tcp_offset_mm,
+            "valve_do": a.valve_do,
+            "vacuum_di": a.vacuum_di,
+        }
+        if self.config.camera.recording:
+            camera = self._recording_camera()
+        else:
+            settings = {"serial": self.config.camera.serial, "calibration": self.config.calibration}
+            camera = DeviceSpec(backend="realsense", settings=settings)
+        return RigConfig(
+            camera=camera,
+            arm=DeviceSpec(backend="doosan", settings=arm),
+            suction=DeviceSpec(backend="doosan"),
+            operator=DeviceSpec(backend="station"),
+        )
+
     def _recording_camera(self) -> DeviceSpec:
         """The RealSense driver playing the configured recording at its pace, looping;
         its pose from the station's calibration, else the one recorded beside it."""
@@ -170,7 +201,8 @@ class LiveStation:
 
     def _main(self) -> None:
         try:
-            scene = generate_scene(self.config.seed, self.config.boxes)
+            real = self.config.backend == "real"
+            scene = None if real else generate_scene(self.config.seed, self.config.boxes)
             rig = create_rig(self._rig_config(), scene=scene, clock=RealClock())
             with rig:
                 self._run(rig)

@@ -26,7 +26,7 @@ from dataclasses import dataclass
 from importlib import resources
 from typing import Any
 
-from hal.doosan.emulator.robot import EmulatedRobot, RobotFaults
+from hal.doosan.emulator.robot import EmulatedRobot, Robot, RobotFaults
 from hal.errors import ConfigError
 
 PROGRAM = "shelfmate_server.drl"
@@ -91,7 +91,7 @@ class _Runtime:
     DR_BASE = 0
     ON, OFF = 1, 0
 
-    def __init__(self, robot: EmulatedRobot, faults: LinkFaults, halted: threading.Event) -> None:
+    def __init__(self, robot: Robot, faults: LinkFaults, halted: threading.Event) -> None:
         self.robot = robot
         self.faults = faults
         self.halted = halted
@@ -109,6 +109,9 @@ class _Runtime:
         self._late: queue.Queue[tuple[float, socket.socket, bytes]] = queue.Queue()
         self._late_thread: threading.Thread | None = None
         self._words: dict[int, str] = {}  # seq -> command word (for err injection)
+        self.last_rx_ns = 0
+        #: Called with each event (a stop() call, a session's end), from the program's thread.
+        self.on_event: Callable[[dict[str, Any]], None] | None = None
         #: Set while the program waits for a client in server_socket_open.
         self.listening = threading.Event()
 
@@ -133,7 +136,7 @@ class _Runtime:
             "amovel": r.amovel,
             "amovej": r.amovej,
             "check_motion": r.robot.check_motion,
-            "stop": r.robot.stop,
+            "stop": r.stop,
             "get_current_posx": lambda ref=0: (r.robot.posx(), 2),
             "get_current_posj": r.robot.posj_deg,
             "get_robot_state": r.robot.robot_state,
@@ -173,6 +176,8 @@ class _Runtime:
         conn.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
         self.client = conn
         self.sessions += 1
+        self.last_rx_ns = time.monotonic_ns()
+        self.emit({"kind": "session_start", "t_ns": self.last_rx_ns})
         self._dropped = False
         return conn
 
@@ -190,6 +195,7 @@ class _Runtime:
             return -2, None
         if not data:
             return -1, None
+        self.last_rx_ns = time.monotonic_ns()
         for line in data.split(b"\n"):
             words = line.split()
             if len(words) >= 2 and words[0].isdigit():
@@ -231,7 +237,19 @@ class _Runtime:
     def server_socket_close(self, sock: socket.socket) -> None:
         with contextlib.suppress(OSError):
             sock.close()
+        if self.client is sock:
+            self.emit({"kind": "session_end", "last_rx_ns": self.last_rx_ns})
         self.client = None
+
+    def stop(self, mode: int) -> None:
+        """DRL's stop(): the robot halts; the event says when the program called it."""
+        t_ns = time.monotonic_ns()
+        self.robot.stop(mode)
+        self.emit({"kind": "stop", "t_ns": t_ns, "mode": mode})
+
+    def emit(self, event: dict[str, Any]) -> None:
+        if self.on_event is not None:
+            self.on_event(event)
 
     # --- faults -------------------------------------------------------------------
     def _check_halt(self) -> None:
@@ -308,6 +326,8 @@ class EmulatedController:
     Args:
         settings: the program's settings to edit (``{"WATCHDOG_MS": 200}``); ``PORT``
             0 (the default here) takes a free port, then keeps it.
+        robot: what the program moves (default: a standalone :class:`EmulatedRobot`
+            with ``robot_faults``; or the simulated cell's arm, ``SimCellRobot``).
     """
 
     def __init__(
@@ -315,13 +335,16 @@ class EmulatedController:
         *,
         settings: dict[str, Any] | None = None,
         robot_faults: RobotFaults | None = None,
+        robot: Robot | None = None,
         link_faults: LinkFaults | None = None,
         on_exit: Callable[[BaseException | None], None] | None = None,
+        on_event: Callable[[dict[str, Any]], None] | None = None,
     ) -> None:
         self.settings = {"PORT": 0, **(settings or {})}
-        self.robot = EmulatedRobot(robot_faults)
+        self.robot: Robot = robot or EmulatedRobot(robot_faults)
         self._halted = threading.Event()
         self.runtime = _Runtime(self.robot, link_faults or LinkFaults(), self._halted)
+        self.runtime.on_event = on_event
         self.source = with_settings(program_source(), self.settings)
         self.error: BaseException | None = None
         self._on_exit = on_exit
