@@ -45,9 +45,7 @@ class SimCellRobot:
 
     def amovel(self, posx: list[float], vel_mm_s: float) -> None:
         T = self.T_shelf_base @ posx_to_matrix(posx)
-        pose = Pose(
-            (float(T[0, 3]), float(T[1, 3]), float(T[2, 3])), matrix_to_quat(T[:3, :3])
-        )
+        pose = Pose((float(T[0, 3]), float(T[1, 3]), float(T[2, 3])), matrix_to_quat(T[:3, :3]))
         with self._lock:
             if self.robot_state() not in (STANDBY, MOVING):
                 return
@@ -114,4 +112,3 @@ class SimCellRobot:
 
     def digital_input(self, index: int, *, vacuum: int) -> bool:
         return index == vacuum and self.suction.state().holding
-
