@@ -116,7 +116,7 @@ def _stats_ms(values_s: list[float]) -> dict[str, float]:
 
 
 # --- the benchmark ---------------------------------------------------------------------
-class _Emulator:
+class Emulator:
     """``shelfmate hw emulate`` in its own process, and its events."""
 
     def __init__(self, watchdog_ms: int) -> None:
@@ -174,7 +174,7 @@ time.sleep(60)
 
 def bench_hw(*, stops: int, kills: int, silences: int, watchdog_ms: int = 200) -> dict[str, Any]:
     """Measure the three link targets against an emulator in its own process."""
-    emu = _Emulator(watchdog_ms)
+    emu = Emulator(watchdog_ms)
     try:
         stop_path = _bench_stops(emu, stops)
         watchdog = {sig: _bench_client_gone(emu, kills, sig) for sig in ("SIGKILL", "SIGSTOP")}
@@ -195,7 +195,7 @@ def _arm(port: int) -> Iterator[DoosanArm]:
         arm.shutdown()
 
 
-def _bench_stops(emu: _Emulator, n: int) -> dict[str, Any]:
+def _bench_stops(emu: Emulator, n: int) -> dict[str, Any]:
     """stop() on the PC -> the program's stop() call, half of them mid-motion."""
     sent_ns: list[int] = []
     with _arm(emu.port) as arm:
@@ -219,7 +219,7 @@ def _bench_stops(emu: _Emulator, n: int) -> dict[str, Any]:
     return {"stops": n, "matched": len(lat), "latency_ms": _stats_ms(lat), "target_p99_ms": 20}
 
 
-def _bench_client_gone(emu: _Emulator, n: int, how: str) -> dict[str, Any]:
+def _bench_client_gone(emu: Emulator, n: int, how: str) -> dict[str, Any]:
     """A client process killed (SIGKILL: the link closes) or frozen (SIGSTOP: the link
     goes silent) mid-motion; how long after its last message the program stopped."""
     gaps, late = [], 0
@@ -258,7 +258,7 @@ def _bench_client_gone(emu: _Emulator, n: int, how: str) -> dict[str, Any]:
     }
 
 
-def _bench_silence(emu: _Emulator, n: int) -> dict[str, Any]:
+def _bench_silence(emu: Emulator, n: int) -> dict[str, Any]:
     """The emulator process frozen (SIGSTOP): how long until the client says CommsLost,
     and that nothing moves again before a reconfigure and re-arm."""
     delays, moved_before_rearm = [], 0

@@ -24,6 +24,12 @@ def register(sub: SubParsers) -> None:
     bs.add_argument("--boxes", type=int, default=6)
     bs.add_argument("--no-llm", action="store_true", help="no LLM load")
     bs.add_argument("--no-tts", action="store_true", help="no speech load (TTS and STT)")
+    bs.add_argument(
+        "--arm",
+        choices=("sim", "doosan"),
+        default="sim",
+        help="doosan: the real backend against `hw emulate` in its own process",
+    )
     bs.add_argument("--json", action="store_true", help="print one JSON object")
     bs.set_defaults(func=run_bench_stop)
 
@@ -53,6 +59,7 @@ def run_bench_stop(args: argparse.Namespace) -> dict[str, Any]:
         llm=not args.no_llm,
         tts=not args.no_tts,
         progress=not args.json,
+        arm=args.arm,
     )
     if not args.json:
         s, rt, load = r["stop_called_ms"], r["round_trip_ms"], r["load"]
@@ -61,6 +68,13 @@ def run_bench_stop(args: argparse.Namespace) -> dict[str, Any]:
             f"over {r['measured']} presses (target p99 <= {r['target_p99_ms']} ms: "
             f"{'met' if r['meets_target'] else 'MISSED'})"
         )
+        if "controller_stop_ms" in r:
+            c = r["controller_stop_ms"]
+            print(
+                f"STOP -> the controller's stop(): p50 {c['p50']} ms, p99 {c['p99']} ms, max "
+                f"{c['max']} ms over {c['measured']} (target p99 <= {c['target_p99_ms']} ms: "
+                f"{'met' if c['meets_target'] else 'MISSED'})"
+            )
         print(f"HTTP round trip: p50 {rt['p50']} ms, p99 {rt['p99']} ms")
         print(
             f"load: {load['llm_calls']} LLM calls ({load['llm_call_s']} s each), "

@@ -5,13 +5,17 @@ clearing task under way); the arm's ``stop`` is wrapped to timestamp its call.
 Meanwhile the load threads keep the LLM (llama.cpp parses) and speech busy
 (pyttsx3 syntheses in a loop, the kiosk's own TTS thread, and the kiosk's own
 speech-to-text decoding a WAV in a loop in the server process). Each press is timed from just
-before the client sends ``POST /api/stop`` to the moment ``arm.stop()`` is entered.
+before the client sends ``POST /api/stop`` to the moment ``arm.stop()`` is entered;
+with ``--arm doosan`` (the real backend against ``hw emulate`` in its own process: no
+physics in the kiosk's process) also to the emulated controller's own ``stop()``.
 """
 
 from __future__ import annotations
 
+import contextlib
 import threading
 import time
+from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 from tempfile import TemporaryDirectory
@@ -27,6 +31,8 @@ from station.kiosk.server import KioskServer
 from station.kiosk.speech import KioskSpeech
 
 TARGET_P99_MS = 100.0
+#: STOP press -> the (emulated) Doosan controller's stop() call.
+DOOSAN_TARGET_P99_MS = 30.0
 SENTENCE = (
     "Please take boxes three, four, one and two when I ask; box four holds up box three, "
     "so it comes off first. Is that OK?"
@@ -114,6 +120,38 @@ def _pct(xs: list[float], q: float) -> float:
     return round(float(np.percentile(xs, q)), 2) if xs else 0.0
 
 
+@contextlib.contextmanager
+def _doosan_cell(config: StationConfig, work: Path) -> Iterator[tuple[StationConfig, Any]]:
+    """The real backend: the Doosan driver against ``hw emulate`` in its own process, a
+    recording of the simulated shelf for the camera, hashed passwords. Yields the config
+    and the emulator (its events give the controller's stop() times)."""
+    from station.camera_bench import record_sim
+    from station.doosan_tools import Emulator
+    from station.kiosk.config import ArmConfig, CameraConfig, UserConfig
+    from station.kiosk.security import hash_password
+
+    rec = record_sim(work / "shelf.db3", seed=config.seed, boxes=config.boxes, frames=3)
+    users = tuple(
+        UserConfig(name=u.name, role=u.role, password_hash=hash_password(u.password))
+        for u in config.users
+    )
+    emu = Emulator(watchdog_ms=200)
+    try:
+        yield (
+            replace(
+                config,
+                backend="real",
+                arm=ArmConfig(address=f"127.0.0.1:{emu.port}"),
+                camera=CameraConfig(recording=rec["recording"]),
+                calibration=rec["calibration"],
+                users=users,
+            ),
+            emu,
+        )
+    finally:
+        emu.close()
+
+
 def bench_stop(
     presses: int = 100,
     *,
@@ -122,14 +160,41 @@ def bench_stop(
     llm: bool = True,
     tts: bool = True,
     progress: bool = False,
+    arm: str = "sim",
 ) -> dict[str, Any]:
-    """Press STOP ``presses`` times through HTTP while the LLM and speech are busy."""
+    """Press STOP ``presses`` times through HTTP while the LLM and speech are busy.
+
+    ``arm="doosan"``: the station's real backend (Doosan driver, a recording for the
+    camera) against an emulated controller in its own process; each press is then also
+    timed to the controller's own stop() call.
+    """
     config = StationConfig(seed=seed, boxes=boxes, log_dir="", tts=TtsConfig(enabled=tts))
     config = replace(config, bind=replace(config.bind, port=0))
+    if arm not in ("sim", "doosan"):
+        raise ValueError(f"arm must be sim or doosan, got {arm!r}")
+    with contextlib.ExitStack() as stack:
+        emu = None
+        if arm == "doosan":
+            work = Path(stack.enter_context(TemporaryDirectory(prefix="shelfmate-stop-")))
+            config, emu = stack.enter_context(_doosan_cell(config, work))
+        return _press(config, presses, llm=llm, tts=tts, progress=progress, emulator=emu)
+
+
+def _press(
+    config: StationConfig,
+    presses: int,
+    *,
+    llm: bool,
+    tts: bool,
+    progress: bool,
+    emulator: Any,
+) -> dict[str, Any]:
+    seed, boxes = config.seed, config.boxes
     rng = np.random.default_rng(seed)
     called: list[float] = []
     latencies: list[float] = []
     round_trips: list[float] = []
+    pressed_ns: list[int] = []
     with KioskServer(config) as server:
         load = _Load(llm=llm, tts=tts, seed=seed, boxes=boxes, speech=server.speech)
         arm = server.station.cell.rig.arm
@@ -150,6 +215,7 @@ def bench_stop(
             for i in range(presses):
                 time.sleep(float(rng.uniform(0.1, 0.3)))
                 n = len(called)
+                pressed_ns.append(time.monotonic_ns())
                 t0 = time.perf_counter()
                 client.post("/api/stop", headers=headers).raise_for_status()
                 t1 = time.perf_counter()
@@ -171,7 +237,20 @@ def bench_stop(
         setattr(arm, "stop", original)  # noqa: B010
         load.close()
     p99 = _pct(latencies, 99)
+    extra: dict[str, Any] = {}
+    if emulator is not None:
+        ctl = _controller_latencies(emulator, pressed_ns)
+        extra["controller_stop_ms"] = {
+            "measured": len(ctl),
+            "p50": _pct(ctl, 50),
+            "p99": _pct(ctl, 99),
+            "max": round(max(ctl), 2) if ctl else 0.0,
+            "target_p99_ms": DOOSAN_TARGET_P99_MS,
+            "meets_target": bool(ctl) and _pct(ctl, 99) <= DOOSAN_TARGET_P99_MS,
+        }
     return {
+        "arm": "doosan" if emulator is not None else "sim",
+        **extra,
         "presses": presses,
         "measured": len(latencies),
         "stop_called_ms": {
@@ -197,4 +276,18 @@ def bench_stop(
     }
 
 
-__all__ = ["TARGET_P99_MS", "HalError", "bench_stop"]
+def _controller_latencies(emulator: Any, pressed_ns: list[int]) -> list[float]:
+    """Each press to the first stop() the controller's program called after it (ms)."""
+    if pressed_ns:
+        last = pressed_ns[-1]
+        emulator.wait_for(lambda e: e["kind"] == "stop" and e["t_ns"] >= last, 5.0)
+    stops = sorted(e["t_ns"] for e in emulator.events() if e["kind"] == "stop")
+    out = []
+    for t in pressed_ns:
+        after = next((s for s in stops if s >= t), None)
+        if after is not None:
+            out.append((after - t) / 1e6)
+    return out
+
+
+__all__ = ["DOOSAN_TARGET_P99_MS", "TARGET_P99_MS", "HalError", "bench_stop"]

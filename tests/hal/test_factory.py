@@ -15,7 +15,10 @@ from tests.conftest import column_scene
 
 
 def test_unknown_backend_lists_the_valid_ones() -> None:
-    with pytest.raises(UnknownBackendError, match=r"arm.backend 'ur5' is unknown \(valid: sim\)"):
+    with pytest.raises(
+        UnknownBackendError,
+        match=r"arm.backend 'ur5' is unknown \(valid: doosan, doosan-emulated, sim\)",
+    ):
         RigConfig.from_mapping({"arm": {"backend": "ur5"}})
 
 

@@ -293,7 +293,7 @@ def test_config_errors_name_the_key(tmp_path: Path) -> None:
         config_from_mapping({"bind": {"port": "eighty"}})
     with pytest.raises(ConfigError, match="colour"):
         config_from_mapping({"colour": 1})
-    with pytest.raises(ConfigError, match="not available yet"):
+    with pytest.raises(ConfigError, match=r"needs arm\.address"):
         config_from_mapping({"backend": "real"})
     with pytest.raises(ConfigError, match=r"role 'admin'"):
         config_from_mapping({"users": [{"name": "a", "role": "admin", "password": "x"}]})
