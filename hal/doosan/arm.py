@@ -29,6 +29,7 @@ import numpy as np
 from core.frames import Pose
 from hal.clock import Clock
 from hal.doosan.link import ControllerRefused, DrlLink, LinkConfig
+from hal.doosan.link_process import ProcessLink
 from hal.doosan.protocol import EMERGENCY_STOP, STOP_STATES, ControllerState, Hello
 from hal.doosan.units import pose_to_posx, posx_to_pose
 from hal.errors import (
@@ -59,6 +60,11 @@ class DoosanArmConfig:
     client_timeout_ms: float = 250.0
     #: A state request (which is also the heartbeat) every this often.
     heartbeat_ms: float = 20.0
+    #: Run the link (heartbeats, reader) in its own process, out of this process's GIL
+    #: (hal/doosan/link_process.py); it closes the link when this process stops
+    #: answering for ``host_timeout_ms``.
+    link_process: bool = True
+    host_timeout_ms: float = 1000.0
     #: The robot's base in the shelf frame (used when no calibration is given).
     base_m: tuple[float, float, float] = (0.5, -0.95, 0.40)
     #: A calibration's T_shelf_base (rows); it wins over ``base_m``.
@@ -81,7 +87,13 @@ class DoosanArmConfig:
             raise ConfigError(
                 f"port must be within 1-65535 and not 12345 (the pendant's), got {self.port}"
             )
-        for name in ("connect_timeout_s", "reply_timeout_ms", "client_timeout_ms", "heartbeat_ms"):
+        for name in (
+            "connect_timeout_s",
+            "reply_timeout_ms",
+            "client_timeout_ms",
+            "heartbeat_ms",
+            "host_timeout_ms",
+        ):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"{name} must be > 0, got {getattr(self, name)!r}")
         if self.heartbeat_ms * 2 > self.client_timeout_ms:
@@ -156,7 +168,7 @@ class DoosanArm(Arm):
         self.config = config
         self.clock = clock
         self.T_shelf_base = config.T_shelf_base()
-        self.link: DrlLink | None = None
+        self.link: DrlLink | ProcessLink | None = None
         self._latch = FaultLatch()
         self._motion_id = 0
         self._move_seq = 0  # seq of the last move the controller acked
@@ -164,7 +176,13 @@ class DoosanArm(Arm):
 
     # --- lifecycle ---------------------------------------------------------------
     def _on_configure(self) -> None:
-        link = DrlLink(self.config.link(), name="arm")
+        link: DrlLink | ProcessLink
+        if self.config.link_process:
+            link = ProcessLink(
+                self.config.link(), name="arm", host_timeout_s=self.config.host_timeout_ms / 1000
+            )
+        else:
+            link = DrlLink(self.config.link(), name="arm")
         hello = link.open()
         try:
             check_hello(hello, self.config)
@@ -188,7 +206,7 @@ class DoosanArm(Arm):
         if link is not None:
             link.close()
 
-    def connected_link(self) -> DrlLink:
+    def connected_link(self) -> DrlLink | ProcessLink:
         if self.link is None:
             raise CommsLost("arm: not connected; configure() first")
         return self.link

@@ -19,6 +19,7 @@ import socket
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from dataclasses import dataclass, replace
 
 from hal.doosan.protocol import (
@@ -39,6 +40,7 @@ class ControllerRefused(DeviceError):
     """The program answered ``err``: the message carries its code and text."""
 
     def __init__(self, word: str, reply: Reply) -> None:
+        self.word, self.reply = word, reply
         self.code = reply.args[0] if reply.args else "?"
         super().__init__(f"controller refused {word}: {reply.text}")
 
@@ -65,9 +67,23 @@ class _Waiter:
 class DrlLink:
     """One connection to the program. ``open()`` connects and says hello."""
 
-    def __init__(self, config: LinkConfig, *, name: str = "arm") -> None:
+    def __init__(
+        self,
+        config: LinkConfig,
+        *,
+        name: str = "arm",
+        on_state: Callable[[ControllerState], None] | None = None,
+        on_lost: Callable[[CommsLost], None] | None = None,
+        gate: Callable[[], bool] | None = None,
+    ) -> None:
+        """``on_state`` / ``on_lost``: called (reader / heartbeat thread) with each new
+        state and the loss; ``gate``: heartbeats go out only while it is true (a host
+        process that stopped answering must not keep the controller's watchdog fed)."""
         self.config = config
         self.name = name
+        self._on_state = on_state
+        self._on_lost = on_lost
+        self._gate = gate
         self._sock: socket.socket | None = None
         self._send_lock = threading.Lock()  # one sendall at a time; nothing else under it
         self._seq_lock = threading.Lock()
@@ -269,6 +285,8 @@ class DrlLink:
             if reply.kind == "state":
                 asked_s = w.sent_ns / 1e9 if w is not None else 0.0
                 self._state = replace(parse_state(reply, now), requested_s=asked_s)
+                if self._on_state is not None:
+                    self._on_state(self._state)
         except ProtocolError:
             self.bad_lines += 1
             return
@@ -302,6 +320,8 @@ class DrlLink:
             if now < next_beat:
                 continue
             next_beat = now + c.heartbeat_s
+            if self._gate is not None and not self._gate():
+                continue  # the host is not answering: let the controller's watchdog act
             seq = self._next_seq()
             w = _Waiter()
             w.sent_ns = time.monotonic_ns()
@@ -319,9 +339,15 @@ class DrlLink:
             if w is not None and (w.event.is_set() or seq < newest - 50):
                 self._waiters.pop(seq, None)
 
+    def lose(self, why: str) -> None:
+        """Declare the link lost (and close it): the controller stops the arm."""
+        self._lose(why)
+
     def _lose(self, why: str) -> None:
         if self._lost is None and not self._closing.is_set():
             self._lost = CommsLost(f"{why}; cleanup() and configure() again")
+            if self._on_lost is not None:
+                self._on_lost(self._lost)
         sock = self._sock
         if sock is not None:
             with contextlib.suppress(OSError):

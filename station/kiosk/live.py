@@ -38,10 +38,10 @@ from bt.tree import build_tree
 from core.frames import Frame
 from core.scene import Scene
 from hal.clock import RealClock
-from hal.errors import TaskRefused
+from hal.errors import HalError, TaskRefused
 from hal.factory import DeviceSpec, Rig, RigConfig, create_rig
 from hal.interfaces import OperatorPanel
-from hal.types import PersonTask, TaskAnswer
+from hal.types import ArmState, PersonTask, TaskAnswer
 from interaction.answers import task_answer
 from logbook.recorder import Recorder, RecorderConfig
 from perception.geometry import project
@@ -203,6 +203,9 @@ class LiveStation:
         try:
             real = self.config.backend == "real"
             scene = None if real else generate_scene(self.config.seed, self.config.boxes)
+            # The model loads before any device link opens: importing torch holds the
+            # GIL for half a second at a time, which a controller's heartbeat cannot wait.
+            self.perceiver = self.perceiver or Perceiver()
             rig = create_rig(self._rig_config(), scene=scene, clock=RealClock())
             with rig:
                 self._run(rig)
@@ -215,7 +218,8 @@ class LiveStation:
                 raise
 
     def _run(self, rig: Rig) -> None:
-        cell = Cell(rig, CellConfig(roles=self.config.roles), self.perceiver or Perceiver())
+        assert self.perceiver is not None
+        cell = Cell(rig, CellConfig(roles=self.config.roles), self.perceiver)
         tree = build_tree(cell)
         runner = Runner(cell, tree)
         recorder = None
@@ -274,7 +278,10 @@ class LiveStation:
         plan: ExecPlan | None = self._bb.plan
         scene: Scene | None = self._bb.scene
         tip = tree.root.tip()
-        arm = cell.rig.arm.state()
+        try:
+            arm: ArmState | None = cell.rig.arm.state()
+        except HalError:  # a real arm's lost link: the tree's guard has it; show the rest
+            arm = None
         refused = tuple(a for a in st.answers if a.outcome == "cant")
         task = None
         if st.task is not None:
@@ -289,8 +296,9 @@ class LiveStation:
             s.tip = tip.name if tip is not None else ""
             s.feedback = tip.feedback_message if tip is not None else ""
             s.hazards = [{"kind": h.kind, "message": h.message} for h in cell.hazards.active()]
-            s.arm_moving = bool(arm.moving)
-            s.tcp_m = arm.tcp.position_m
+            s.arm_moving = bool(arm is not None and arm.moving)
+            if arm is not None:
+                s.tcp_m = arm.tcp.position_m
             s.dialogue = (s.dialogue + new)[-MAX_DIALOGUE:]
             s.task = task
             done = tuple(a for a in st.answers if a.outcome == "done")
