@@ -167,9 +167,16 @@ arm = DoosanArm(DoosanArmConfig(host="127.0.0.1", port=int(sys.argv[1])), RealCl
 arm.configure(); arm.activate()
 q = arm.state().q_rad
 arm.move_joint((q[0] + float(sys.argv[2]), *q[1:]), speed_frac=0.3)
-print("moving", flush=True)
+print("moving", arm.link._proc.pid, flush=True)  # the link process's pid
 time.sleep(60)
 """
+
+#: How the client goes away, and the bound its stop must meet after the last message.
+GONE = {
+    "station_killed": ("SIGKILL the station's process", 0.25),
+    "link_frozen": ("SIGSTOP the link process (the controller's watchdog acts)", 0.25),
+    "station_frozen": ("SIGSTOP the station's process (the link's host timeout acts)", 1.25),
+}
 
 
 def bench_hw(*, stops: int, kills: int, silences: int, watchdog_ms: int = 200) -> dict[str, Any]:
@@ -177,7 +184,7 @@ def bench_hw(*, stops: int, kills: int, silences: int, watchdog_ms: int = 200) -
     emu = Emulator(watchdog_ms)
     try:
         stop_path = _bench_stops(emu, stops)
-        watchdog = {sig: _bench_client_gone(emu, kills, sig) for sig in ("SIGKILL", "SIGSTOP")}
+        watchdog = {how: _bench_client_gone(emu, kills, how) for how in GONE}
         lost = _bench_silence(emu, silences)
     finally:
         emu.close()
@@ -220,41 +227,54 @@ def _bench_stops(emu: Emulator, n: int) -> dict[str, Any]:
 
 
 def _bench_client_gone(emu: Emulator, n: int, how: str) -> dict[str, Any]:
-    """A client process killed (SIGKILL: the link closes) or frozen (SIGSTOP: the link
-    goes silent) mid-motion; how long after its last message the program stopped."""
+    """A client killed or frozen mid-motion (``how``: a key of :data:`GONE`); how long
+    after its last message the controller's program stopped the arm."""
+    what, bound_s = GONE[how]
     gaps, late = [], 0
-    sig = signal.SIGKILL if how == "SIGKILL" else signal.SIGSTOP
-    for i in tqdm(range(n), desc=f"clients {how}", leave=False, disable=None):
+    for i in tqdm(range(n), desc=how, leave=False, disable=None):
         sign = 1 if i % 2 == 0 else -1
         proc = subprocess.Popen(
             [sys.executable, "-c", _CLIENT, str(emu.port), str(sign * 0.5)],
             stdout=subprocess.PIPE,
             text=True,
         )
+        link_pid = 0
         try:
             assert proc.stdout is not None
-            if proc.stdout.readline().strip() != "moving":
+            words = proc.stdout.readline().split()
+            if not words or words[0] != "moving":
                 raise RuntimeError("the client process did not start its move")
+            link_pid = int(words[1])
             time.sleep(0.05)
             before = len(emu.events())
-            proc.send_signal(sig)
+            if how == "station_killed":
+                proc.send_signal(signal.SIGKILL)
+            elif how == "link_frozen":
+                os.kill(link_pid, signal.SIGSTOP)
+            else:
+                proc.send_signal(signal.SIGSTOP)
             end = emu.wait_for(lambda e: e["kind"] == "session_end", 5.0, start=before)
             last_rx = end["last_rx_ns"]
             events = emu.events()[before:]
             stops = [e["t_ns"] for e in events if e["kind"] == "stop" and e["t_ns"] >= last_rx]
             gap_s = (min(stops) - last_rx) / 1e9 if stops else float("inf")
             gaps.append(gap_s)
-            late += gap_s > 0.25
+            late += gap_s > bound_s
         finally:
+            with contextlib.suppress(ProcessLookupError):
+                if link_pid:
+                    os.kill(link_pid, signal.SIGKILL)
             proc.kill()
             proc.wait()
             if proc.stdout is not None:
                 proc.stdout.close()
     finite = [g for g in gaps if g != float("inf")]
     return {
+        "how": what,
         "clients": n,
         "stop_after_last_message_ms": _stats_ms(finite),
-        "motions_past_250_ms": late,
+        "bound_ms": round(bound_s * 1000),
+        "later_than_bound": late,
     }
 
 

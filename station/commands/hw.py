@@ -154,12 +154,12 @@ def run_bench_hw(args: argparse.Namespace) -> dict[str, Any]:
             f"stop(): PC -> controller stop() median {s['median']} ms, p99 {s['p99']} ms, "
             f"max {s['max']} ms over {r['stop']['matched']} (target p99 <= 20 ms)"
         )
-        for how, w in r["watchdog"].items():
+        for w in r["watchdog"].values():
             g = w["stop_after_last_message_ms"]
             print(
-                f"client {how}: controller stopped median {g.get('median')} ms, max "
-                f"{g.get('max')} ms after its last message; {w['motions_past_250_ms']} of "
-                f"{w['clients']} motions past 250 ms"
+                f"{w['how']}: stopped median {g.get('median')} ms, max {g.get('max')} ms "
+                f"after the last message; {w['later_than_bound']} of {w['clients']} later "
+                f"than {w['bound_ms']} ms"
             )
         d = lost["detected_ms"]
         print(

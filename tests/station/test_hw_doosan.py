@@ -116,6 +116,16 @@ def test_bench_hw_measures_the_link_on_a_few_trials() -> None:
     assert r.returncode == 0, r.stderr
     data = json.loads(r.stdout)
     assert data["stop"]["matched"] == 20
-    assert data["watchdog"]["SIGSTOP"]["motions_past_250_ms"] == 0
+    assert data["watchdog"]["link_frozen"]["later_than_bound"] == 0
+    assert data["watchdog"]["station_killed"]["later_than_bound"] == 0
     assert data["comms_lost"]["moved_before_rearm"] == 0
     assert time.monotonic() - t0 < 120
+
+
+def test_a_station_on_the_real_backend_stops_the_emulated_controller() -> None:
+    from station.kiosk.bench import bench_stop
+
+    r = bench_stop(3, llm=False, tts=False, arm="doosan")
+    assert r["arm"] == "doosan"
+    assert r["controller_stop_ms"]["measured"] == 3
+    assert r["arm_moving_after"] is False
