@@ -231,6 +231,7 @@ def _bench_client_gone(emu: Emulator, n: int, how: str) -> dict[str, Any]:
     after its last message the controller's program stopped the arm."""
     what, bound_s = GONE[how]
     gaps, late = [], 0
+    after_signal: list[float] = []
     for i in tqdm(range(n), desc=how, leave=False, disable=None):
         sign = 1 if i % 2 == 0 else -1
         proc = subprocess.Popen(
@@ -247,6 +248,7 @@ def _bench_client_gone(emu: Emulator, n: int, how: str) -> dict[str, Any]:
             link_pid = int(words[1])
             time.sleep(0.05)
             before = len(emu.events())
+            t_signal = time.monotonic_ns()
             if how == "station_killed":
                 proc.send_signal(signal.SIGKILL)
             elif how == "link_frozen":
@@ -259,6 +261,8 @@ def _bench_client_gone(emu: Emulator, n: int, how: str) -> dict[str, Any]:
             stops = [e["t_ns"] for e in events if e["kind"] == "stop" and e["t_ns"] >= last_rx]
             gap_s = (min(stops) - last_rx) / 1e9 if stops else float("inf")
             gaps.append(gap_s)
+            if stops:
+                after_signal.append((min(stops) - t_signal) / 1e9)
             late += gap_s > bound_s
         finally:
             with contextlib.suppress(ProcessLookupError):
@@ -273,6 +277,7 @@ def _bench_client_gone(emu: Emulator, n: int, how: str) -> dict[str, Any]:
         "how": what,
         "clients": n,
         "stop_after_last_message_ms": _stats_ms(finite),
+        "stop_after_signal_ms": _stats_ms(after_signal),
         "bound_ms": round(bound_s * 1000),
         "later_than_bound": late,
     }

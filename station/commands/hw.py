@@ -155,11 +155,11 @@ def run_bench_hw(args: argparse.Namespace) -> dict[str, Any]:
             f"max {s['max']} ms over {r['stop']['matched']} (target p99 <= 20 ms)"
         )
         for w in r["watchdog"].values():
-            g = w["stop_after_last_message_ms"]
+            g, a = w["stop_after_last_message_ms"], w["stop_after_signal_ms"]
             print(
                 f"{w['how']}: stopped median {g.get('median')} ms, max {g.get('max')} ms "
-                f"after the last message; {w['later_than_bound']} of {w['clients']} later "
-                f"than {w['bound_ms']} ms"
+                f"after the last message (max {a.get('max')} ms after the signal); "
+                f"{w['later_than_bound']} of {w['clients']} later than {w['bound_ms']} ms"
             )
         d = lost["detected_ms"]
         print(
