@@ -184,16 +184,13 @@ class ProcessLink:
         return ("error", "CommsLost", f"{self.name}: the link process did not start")
 
     def close(self) -> None:
+        """Tell the child to close the link, let it exit (its end of the pipe closing
+        wakes the reader), then close the pipe: never under a thread still reading."""
         self._closing.set()
         conn, self._conn = self._conn, None
         if conn is not None:
             with contextlib.suppress(OSError, ValueError):
                 self._send(conn, ("close",))
-            conn.close()
-        for t in self._threads:
-            if t is not threading.current_thread():
-                t.join(timeout=1.0)
-        self._threads = []
         proc, self._proc = self._proc, None
         if proc is not None:
             proc.join(timeout=2.0)
@@ -201,6 +198,12 @@ class ProcessLink:
                 proc.kill()
                 proc.join()
             proc.close()
+        for t in self._threads:
+            if t is not threading.current_thread():
+                t.join(timeout=1.0)
+        self._threads = []
+        if conn is not None:
+            conn.close()
         for p in list(self._pending.values()):
             p.event.set()
 
@@ -293,7 +296,7 @@ class ProcessLink:
         while conn is not None and not self._closing.is_set():
             try:
                 msg = conn.recv()
-            except (EOFError, OSError):
+            except (EOFError, OSError, TypeError):  # TypeError: the pipe closed under us
                 if not self._closing.is_set():
                     self._lost = self._lost or CommsLost(f"{self.name}: the link process ended")
                 break
