@@ -186,6 +186,7 @@ class RealSenseCamera(RGBDCamera):
             self._thread.join(timeout=self.config.frame_timeout_s + 2.0)
         self._thread = None
         self._close_pipe()
+        self._device = None
         self._frames = queue.Queue(maxsize=1)
         self._latest, self._error, self._ended = None, None, False
         self._last_number = None
@@ -297,11 +298,16 @@ class RealSenseCamera(RGBDCamera):
         self._intrinsics = rotate_intrinsics(_intrinsics(colour.get_intrinsics()), self._turns)
 
     def _close_pipe(self) -> None:
+        """Stop the pipeline and drop its align now, not at some later garbage
+        collection: librealsense has crashed on handles outliving their stopped
+        playback pipeline (librealsense #4897, #5503). The device handle stays until
+        cleanup: a reconnect's hardware reset needs the last camera opened."""
         pipe, self._pipe = self._pipe, None
         if pipe is not None:
             # Already stopped: a recording that ended, a camera unplugged.
             with contextlib.suppress(RuntimeError):
                 pipe.stop()
+        self._align = None
 
     def _what(self) -> str:
         cfg = self.config
