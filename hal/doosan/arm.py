@@ -35,6 +35,7 @@ from hal.doosan.units import pose_to_posx, posx_to_pose
 from hal.errors import (
     CommsLost,
     ConfigError,
+    DeviceTimeout,
     EmergencyStop,
     ProtectiveStop,
     UnreachableError,
@@ -192,6 +193,7 @@ class DoosanArm(Arm):
             raise
         self.link = link
         self._latch.clear()
+        self._move_seq = 0  # a new session numbers its moves afresh
 
     def _on_activate(self) -> None:
         self.connected_link().request("arm")
@@ -199,7 +201,9 @@ class DoosanArm(Arm):
     def _on_deactivate(self) -> None:
         link = self.link
         if link is not None and link.lost is None:
-            link.request("disarm")
+            # A link that drops meanwhile has stopped the arm already (the watchdog).
+            with contextlib.suppress(CommsLost, DeviceTimeout):
+                link.request("disarm")
 
     def _on_cleanup(self) -> None:
         link, self.link = self.link, None
@@ -305,6 +309,9 @@ class DoosanArm(Arm):
         self._latch.check()
 
     def _move(self, word: str, *args: float) -> int:
+        if not all(math.isfinite(a) for a in args):
+            raise ValueError(f"arm: {word} needs finite numbers, got {args}")
+        t_asked = time.monotonic()
         try:
             reply = self.connected_link().request(word, *args)
         except ControllerRefused as e:
@@ -316,6 +323,10 @@ class DoosanArm(Arm):
             raise
         self._move_seq = reply.seq
         self._motion_id += 1
+        if self._stop_sent_s >= t_asked:
+            # A stop() raced this move and may have reached the controller first: stop
+            # again, so that the move cannot outlast the stop by more than a round trip.
+            self.stop()
         return self._motion_id
 
     def stop(self) -> None:

@@ -334,9 +334,8 @@ class DrlLink:
 
     def _prune(self, newest: int) -> None:
         """Forget heartbeat waiters nobody waits on (their reply came or never will)."""
-        for seq in [s for s, w in self._waiters.items() if w.event.is_set() or s < newest - 50]:
-            w = self._waiters.get(seq)
-            if w is not None and (w.event.is_set() or seq < newest - 50):
+        for seq, w in list(self._waiters.items()):  # a copy: other threads add and remove
+            if w.event.is_set() or seq < newest - 50:
                 self._waiters.pop(seq, None)
 
     def lose(self, why: str) -> None:

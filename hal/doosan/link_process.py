@@ -28,6 +28,7 @@ import queue
 import threading
 import time
 from collections import deque
+from collections.abc import Callable
 from multiprocessing.connection import Connection
 from typing import Any
 
@@ -90,23 +91,36 @@ def _serve(config: LinkConfig, conn: Connection, name: str, host_timeout_s: floa
     for target in (requests, watch_host):
         threading.Thread(target=target, daemon=True).start()
     try:
-        while True:
-            try:
-                msg = conn.recv()
-            except (EOFError, OSError):
-                break  # the station's process is gone: close, the controller stops
-            last_host[0] = time.monotonic()
-            if msg[0] == "nowait":
-                with contextlib.suppress(CommsLost):
-                    send(("sent", msg[1], link.send_nowait(msg[2], *msg[3])))
-            elif msg[0] == "req":
-                work.put(msg[1:])
-            elif msg[0] == "close":
-                break
+        _pump(conn, link, work, send, last_host)
     finally:
         closing.set()
         work.put(None)
         link.close()
+
+
+def _pump(
+    conn: Connection,
+    link: DrlLink,
+    work: queue.Queue[tuple[Any, ...] | None],
+    send: Callable[[tuple[Any, ...]], None],
+    last_host: list[float],
+) -> None:
+    """The child's pipe loop: a nowait command goes out at once, requests queue."""
+    while True:
+        try:
+            msg = conn.recv()
+        except (EOFError, OSError):
+            return  # the station's process is gone: close, the controller stops
+        last_host[0] = time.monotonic()
+        if msg[0] == "nowait":
+            sent_s = None
+            with contextlib.suppress(CommsLost):
+                sent_s = link.send_nowait(msg[2], *msg[3])
+            send(("sent", msg[1], sent_s))  # None: not sent (the link is down)
+        elif msg[0] == "req":
+            work.put(msg[1:])
+        elif msg[0] == "close":
+            return
 
 
 class _Pending:
@@ -219,10 +233,19 @@ class ProcessLink:
             raise CommsLost(f"{self.name}: not connected; configure() first")
 
     def latest(self) -> ControllerState:
+        """The newest state; CommsLost when none came for twice the silence timeout
+        (the link process itself is stuck: it could not say so)."""
         self.check()
         st = self._state
         if st is None:
             raise DeviceTimeout(f"{self.name}: no state from the controller yet")
+        age_s = time.monotonic() - st.received_s
+        if age_s > 2 * self.config.silence_timeout_s:
+            self._lost = self._lost or CommsLost(
+                f"{self.name}: no state from the link process for {age_s * 1000:.0f} ms; "
+                "cleanup() and configure() again"
+            )
+            raise self._lost
         return st
 
     def wait_state_after(self, t_s: float, timeout_s: float) -> ControllerState:

@@ -391,3 +391,39 @@ def test_shelf_poses_round_trip_through_the_base_frame() -> None:
     back = posx_to_pose(posx, T_shelf_base)
     assert back.position_m == pytest.approx(pose.position_m)
     assert abs(float(np.dot(back.quat_xyzw, pose.quat_xyzw))) == pytest.approx(1.0)
+
+
+def test_a_stop_racing_a_move_leaves_the_arm_stopped(
+    start: Callable[..., EmulatedController], arms: list[DoosanArm]
+) -> None:
+    import threading
+
+    ctl = start()
+    arm = arm_on(ctl, arms)
+    q = arm.state().q_rad
+    for i in range(10):
+        target = (q[0] + (0.4 if i % 2 == 0 else -0.4), *q[1:])
+        mover = threading.Thread(target=arm.move_joint, args=(target,))
+        mover.start()
+        arm.stop()  # the kiosk's STOP while the tree is inside move_joint
+        mover.join()
+        time.sleep(0.1)
+        assert ctl.robot.check_motion() == 0, f"race {i}: the arm moved on after stop()"
+
+
+def test_non_finite_numbers_are_refused_on_both_sides(
+    raw: tuple[Raw, EmulatedController],
+    start: Callable[..., EmulatedController],
+    arms: list[DoosanArm],
+) -> None:
+    client, ctl = raw
+    client.send(encode(1, "arm"))
+    assert client.reply().kind == "ack"
+    p = ctl.robot.posx()
+    client.send(encode(2, "movel", *p, float("nan")))
+    refused = client.reply()
+    assert (refused.kind, refused.args[0]) == ("err", "args")
+    assert ctl.robot.check_motion() == 0
+    arm = arm_on(start(), arms)
+    with pytest.raises(ValueError, match="finite"):
+        arm.move_linear(Pose((float("nan"), 0.0, 1.0), TOOL_INTO_SHELF))
