@@ -64,7 +64,42 @@ class _Waiter:
         self.sent_ns = 0
 
 
-class DrlLink:
+class LinkReads:
+    """What both links (in this process, or in a child) share on the read side: the
+    latched loss, the newest state, and waiting for a state that shows a command."""
+
+    name: str
+    _lost: CommsLost | None
+    _state: ControllerState | None
+
+    @property
+    def lost(self) -> CommsLost | None:
+        return self._lost
+
+    def _connected(self) -> bool:
+        raise NotImplementedError
+
+    def check(self) -> None:
+        if self._lost is not None:
+            raise self._lost
+        if not self._connected():
+            raise CommsLost(f"{self.name}: not connected; configure() first")
+
+    def _poll_state_after(self, t_s: float, timeout_s: float) -> ControllerState:
+        """The first state asked for after monotonic time ``t_s`` (it shows every
+        command sent before ``t_s``)."""
+        deadline = time.monotonic() + timeout_s
+        while True:
+            self.check()
+            st = self._state
+            if st is not None and st.requested_s > t_s:
+                return st
+            if time.monotonic() > deadline:
+                raise DeviceTimeout(f"{self.name}: no fresh state in {timeout_s:.2f} s")
+            time.sleep(0.002)
+
+
+class DrlLink(LinkReads):
     """One connection to the program. ``open()`` connects and says hello."""
 
     def __init__(
@@ -164,15 +199,8 @@ class DrlLink:
         self._wake_all()
 
     # --- reads ---------------------------------------------------------------------
-    @property
-    def lost(self) -> CommsLost | None:
-        return self._lost
-
-    def check(self) -> None:
-        if self._lost is not None:
-            raise self._lost
-        if self._sock is None:
-            raise CommsLost(f"{self.name}: not connected; configure() first")
+    def _connected(self) -> bool:
+        return self._sock is not None
 
     def latest(self) -> ControllerState:
         """The newest state the program sent (CommsLost when the link is down)."""
@@ -183,17 +211,8 @@ class DrlLink:
         return st
 
     def wait_state_after(self, t_s: float, timeout_s: float) -> ControllerState:
-        """The first state asked for after monotonic time ``t_s`` (it shows every
-        command sent before ``t_s``)."""
-        deadline = time.monotonic() + timeout_s
-        while True:
-            self.check()
-            st = self._state
-            if st is not None and st.requested_s > t_s:
-                return st
-            if time.monotonic() > deadline:
-                raise DeviceTimeout(f"{self.name}: no fresh state in {timeout_s:.2f} s")
-            time.sleep(0.002)
+        """The first state asked for after monotonic time ``t_s``."""
+        return self._poll_state_after(t_s, timeout_s)
 
     # --- sends ------------------------------------------------------------------------
     def _next_seq(self) -> int:

@@ -32,7 +32,7 @@ from collections.abc import Callable
 from multiprocessing.connection import Connection
 from typing import Any
 
-from hal.doosan.link import ControllerRefused, DrlLink, LinkConfig
+from hal.doosan.link import ControllerRefused, DrlLink, LinkConfig, LinkReads
 from hal.doosan.protocol import ControllerState, Hello, Reply
 from hal.errors import CommsLost, DeviceError, DeviceTimeout, HalError
 
@@ -131,7 +131,7 @@ class _Pending:
         self.value: Any = None
 
 
-class ProcessLink:
+class ProcessLink(LinkReads):
     """:class:`DrlLink`'s interface, with the link itself in a child process."""
 
     def __init__(
@@ -222,15 +222,8 @@ class ProcessLink:
             p.event.set()
 
     # --- reads ------------------------------------------------------------------------
-    @property
-    def lost(self) -> CommsLost | None:
-        return self._lost
-
-    def check(self) -> None:
-        if self._lost is not None:
-            raise self._lost
-        if self._conn is None:
-            raise CommsLost(f"{self.name}: not connected; configure() first")
+    def _connected(self) -> bool:
+        return self._conn is not None
 
     def latest(self) -> ControllerState:
         """The newest state; CommsLost when none came for twice the silence timeout
@@ -251,18 +244,10 @@ class ProcessLink:
     def wait_state_after(self, t_s: float, timeout_s: float) -> ControllerState:
         """The first state asked for after ``t_s``, and after a stop sent before it
         went out (the child's send time, which may be a little later)."""
-        deadline = time.monotonic() + timeout_s
         stop = self._last_stop
         if stop is not None and t_s >= stop[0] and stop[1].event.wait(timeout_s):
             t_s = max(t_s, float(stop[1].value or 0.0))
-        while True:
-            self.check()
-            st = self._state
-            if st is not None and st.requested_s > t_s:
-                return st
-            if time.monotonic() > deadline:
-                raise DeviceTimeout(f"{self.name}: no fresh state in {timeout_s:.2f} s")
-            time.sleep(0.002)
+        return self._poll_state_after(t_s, timeout_s)
 
     # --- sends --------------------------------------------------------------------------
     def _send(self, conn: Connection, msg: tuple[Any, ...]) -> None:
