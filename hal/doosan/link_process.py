@@ -221,6 +221,12 @@ class ProcessLink(LinkReads):
         for p in list(self._pending.values()):
             p.event.set()
 
+    @property
+    def pid(self) -> int | None:
+        """The link process's id while it runs."""
+        proc = self._proc
+        return None if proc is None else int(proc.pid)
+
     # --- reads ------------------------------------------------------------------------
     def _connected(self) -> bool:
         return self._conn is not None
@@ -232,14 +238,33 @@ class ProcessLink(LinkReads):
         st = self._state
         if st is None:
             raise DeviceTimeout(f"{self.name}: no state from the controller yet")
-        age_s = time.monotonic() - st.received_s
-        if age_s > 2 * self.config.silence_timeout_s:
-            self._lost = self._lost or CommsLost(
-                f"{self.name}: no state from the link process for {age_s * 1000:.0f} ms; "
-                "cleanup() and configure() again"
-            )
-            raise self._lost
+        if time.monotonic() - st.received_s > 2 * self.config.silence_timeout_s:
+            st = self._catch_up(st)
         return st
+
+    def _catch_up(self, old: ControllerState) -> ControllerState:
+        """An old state: either the link process is stuck, or this process was (a GIL
+        or CPU stall delays the reader and this caller alike, and the caller can run
+        first): states waiting in the pipe say which. Wait for the reader while they
+        do (at most the silence timeout), then decide."""
+        conn = self._conn
+        deadline = time.monotonic() + self.config.silence_timeout_s
+        waiting = True
+        while time.monotonic() < deadline:
+            st = self._state
+            if st is not None and st.received_s > old.received_s:
+                return st
+            if not waiting:
+                break
+            with contextlib.suppress(OSError, ValueError):
+                waiting = conn is not None and conn.poll(0)
+            time.sleep(0.005)  # lets the reader run; one more look after the pipe empties
+        age_s = time.monotonic() - old.received_s
+        self._lost = self._lost or CommsLost(
+            f"{self.name}: no state from the link process for {age_s * 1000:.0f} ms; "
+            "cleanup() and configure() again"
+        )
+        raise self._lost
 
     def wait_state_after(self, t_s: float, timeout_s: float) -> ControllerState:
         """The first state asked for after ``t_s``, and after a stop sent before it

@@ -6,6 +6,8 @@ emulated controller; the raw-socket tests speak the wire protocol by hand.
 
 from __future__ import annotations
 
+import os
+import signal
 import socket
 import time
 from collections.abc import Callable, Iterator
@@ -20,6 +22,7 @@ from hal.doosan.arm import DoosanArm, DoosanArmConfig
 from hal.doosan.emulator.controller import EmulatedController, LinkFaults, with_settings
 from hal.doosan.emulator.robot import EMERGENCY_STOP, RobotFaults
 from hal.doosan.link import ControllerRefused
+from hal.doosan.link_process import ProcessLink
 from hal.doosan.protocol import Reply, decode, encode
 from hal.doosan.units import matrix_to_posx, pose_to_posx, posx_to_matrix, posx_to_pose
 from hal.errors import (
@@ -427,3 +430,19 @@ def test_non_finite_numbers_are_refused_on_both_sides(
     arm = arm_on(start(), arms)
     with pytest.raises(ValueError, match="finite"):
         arm.move_linear(Pose((float("nan"), 0.0, 1.0), TOOL_INTO_SHELF))
+
+
+def test_a_frozen_link_process_is_comms_lost_on_the_next_read(
+    start: Callable[..., EmulatedController], arms: list[DoosanArm]
+) -> None:
+    arm = arm_on(start(), arms)
+    link = arm.link
+    assert isinstance(link, ProcessLink)
+    assert link.pid is not None
+    os.kill(link.pid, signal.SIGSTOP)
+    try:
+        time.sleep(0.6)  # nothing comes from the link process: nothing waits in the pipe
+        with pytest.raises(CommsLost, match="no state from the link process"):
+            link.latest()
+    finally:
+        os.kill(link.pid, signal.SIGCONT)

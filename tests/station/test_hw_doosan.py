@@ -129,3 +129,36 @@ def test_a_station_on_the_real_backend_stops_the_emulated_controller() -> None:
     assert r["arm"] == "doosan"
     assert r["controller_stop_ms"]["measured"] == 3
     assert r["arm_moving_after"] is False
+
+
+def _hold_the_gil(seconds: float) -> None:
+    """One C call that keeps the GIL (``sum`` over a range never lets another thread
+    run): the station's process stalled, as a model load or a big render stalls it."""
+    t0 = time.perf_counter()
+    sum(range(1_000_000))
+    n = int(1_000_000 * seconds / max(time.perf_counter() - t0, 1e-4))
+    sum(range(n))
+
+
+def test_a_stalled_station_process_is_not_taken_for_a_stuck_link_process(
+    emulator: tuple[int, Path],
+) -> None:
+    # The controller in its own process (hw emulate): only the station's process stalls.
+    from hal.clock import RealClock
+    from hal.doosan.arm import DoosanArm, DoosanArmConfig
+    from hal.doosan.link_process import ProcessLink
+
+    arm = DoosanArm(DoosanArmConfig(host="127.0.0.1", port=emulator[0]), RealClock())
+    arm.configure()
+    try:
+        link = arm.link
+        assert isinstance(link, ProcessLink)
+        link.latest()
+        t0 = time.perf_counter()
+        _hold_the_gil(0.7)  # > 2 x the 250 ms silence timeout, < the 1 s host timeout
+        assert time.perf_counter() - t0 > 0.5
+        st = link.latest()  # the reader catches up on the states waiting in the pipe
+        assert time.monotonic() - st.received_s < 0.25
+        assert link.lost is None
+    finally:
+        arm.shutdown()
