@@ -39,6 +39,7 @@ from interaction.errors import (
     LlmTimeout,
     ModelMissing,
 )
+from interaction.priority import lower_this_thread
 from interaction.types import TARGETED_INTENTS, Grounding, Intent
 
 _FEW_SHOT = (
@@ -410,7 +411,11 @@ class LlmWorker:
 
     def __init__(self, parser: LlmParser) -> None:
         self.parser = parser
-        self._pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="llm")
+        # llama.cpp and the sampling loop below it keep a core busy for seconds: at a
+        # lower priority than the tree and the kiosk (interaction.priority).
+        self._pool = ThreadPoolExecutor(
+            max_workers=1, thread_name_prefix="llm", initializer=lower_this_thread
+        )
 
     def submit_grounding(self, scene: Scene, utterance: str) -> LlmJob:
         """Start re-parsing ``utterance``; the job's result is a Grounding or None."""

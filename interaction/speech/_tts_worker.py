@@ -18,8 +18,11 @@ import sys
 import threading
 from pathlib import Path
 
+from interaction.priority import lower_this_thread
+
 
 def main() -> int:
+    lower_this_thread()  # synthesis is background work (before any thread starts)
     settings = json.loads(sys.argv[1]) if len(sys.argv) > 1 else {}
     reply_out = sys.stdout
     sys.stdout = sys.stderr  # pyttsx3 prints "Audio saved to ..."

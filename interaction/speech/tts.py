@@ -69,6 +69,11 @@ class TtsWorker:
             text=True,
         )
 
+    @property
+    def pid(self) -> int | None:
+        """The worker process's id (None before it starts)."""
+        return None if self._proc is None else self._proc.pid
+
     def synthesize(self, text: str, wav: str | Path) -> Path:
         """Speak ``text`` into ``wav`` (16-bit mono PCM); raises TtsError."""
         out = Path(wav)

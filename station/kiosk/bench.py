@@ -4,19 +4,24 @@ The kiosk runs for real (uvicorn on a free port, the live cell in real time, a
 clearing task under way); the arm's ``stop`` is wrapped to timestamp its call.
 Meanwhile the load threads keep the LLM (llama.cpp parses) and speech busy
 (pyttsx3 syntheses in a loop, the kiosk's own TTS thread, and the kiosk's own
-speech-to-text decoding a WAV in a loop in the server process). Each press is timed from just
-before the client sends ``POST /api/stop`` to the moment ``arm.stop()`` is entered;
-with ``--arm doosan`` (the real backend against ``hw emulate`` in its own process: no
-physics in the kiosk's process) also to the emulated controller's own ``stop()``.
+speech-to-text decoding a WAV in a loop). STOP is pressed from another process, as
+the operator's browser does (a client in the kiosk's own process would add its own
+waits for the kiosk's GIL to every press). Each press is timed, on the machine's
+monotonic clock, from just before the client sends ``POST /api/stop`` to the moment
+``arm.stop()`` is entered; with ``--arm doosan`` (the real backend against ``hw
+emulate`` in its own process: no physics in the kiosk's process) also to the
+emulated controller's own ``stop()``.
 """
 
 from __future__ import annotations
 
 import contextlib
+import multiprocessing as mp
 import threading
 import time
 from collections.abc import Iterator
 from dataclasses import replace
+from multiprocessing.connection import Connection
 from pathlib import Path
 from tempfile import TemporaryDirectory
 from typing import Any
@@ -24,9 +29,11 @@ from typing import Any
 import httpx
 import numpy as np
 
+from core.scene import Scene
 from hal.errors import HalError
 from interaction.errors import InteractionError
 from station.kiosk.config import StationConfig, TtsConfig
+from station.kiosk.live import StationError
 from station.kiosk.server import KioskServer
 from station.kiosk.speech import KioskSpeech
 
@@ -68,17 +75,21 @@ class _Load:
             t.join(timeout=60)
 
     def _llm(self, seed: int, boxes: int) -> None:
-        from interaction.llm import LlmConfig, LlmParser
+        """Parses in a loop on the shipped LLM worker (its thread at background priority)."""
+        from interaction.llm import LlmConfig, LlmParser, LlmWorker
         from sim.generator import generate_scene
+
+        def parse(parser: LlmParser, scene: Scene) -> object:
+            return parser.parse("the box under the blue one please", scene, timeout_s=30)
 
         try:
             scene = generate_scene(seed, boxes)
-            parser = LlmParser(LlmConfig())
-            parser.load()
-            while not self.stop.is_set():
-                t0 = time.perf_counter()
-                parser.parse("the box under the blue one please", scene, timeout_s=30)
-                self.llm_calls.append(time.perf_counter() - t0)
+            with LlmWorker(LlmParser(LlmConfig())) as worker:
+                worker.submit(lambda p: p.load(), timeout_s=120).result(120)
+                while not self.stop.is_set():
+                    t0 = time.perf_counter()
+                    worker.submit(parse, scene, timeout_s=30).result(60)
+                    self.llm_calls.append(time.perf_counter() - t0)
         except (InteractionError, OSError, RuntimeError) as e:
             self.errors.append(f"llm: {e}")
 
@@ -96,7 +107,7 @@ class _Load:
                 self.tts_calls.append(time.perf_counter() - t0)
 
     def _stt(self) -> None:
-        """The kiosk's own speech-to-text (in the server process) decoding in a loop."""
+        """The kiosk's own speech-to-text (its worker process) decoding in a loop."""
         from interaction.speech.tts import synthesize
 
         assert self.speech is not None
@@ -190,63 +201,43 @@ def _press(
     emulator: Any,
 ) -> dict[str, Any]:
     seed, boxes = config.seed, config.boxes
-    rng = np.random.default_rng(seed)
-    called: list[float] = []
-    latencies: list[float] = []
-    round_trips: list[float] = []
-    pressed_ns: list[int] = []
+    called_ns: list[int] = []
     with KioskServer(config) as server:
         load = _Load(llm=llm, tts=tts, seed=seed, boxes=boxes, speech=server.speech)
         arm = server.station.cell.rig.arm
         original = arm.stop
 
         def timed_stop() -> None:
-            called.append(time.perf_counter())
+            called_ns.append(time.monotonic_ns())
             original()
 
         setattr(arm, "stop", timed_stop)  # noqa: B010 (instance attribute: wraps the HAL call)
         load.start()
-        with httpx.Client(base_url=server.url, timeout=10.0) as client:
-            r = client.post("/api/login", json={"name": "operator", "password": "operator"})
-            r.raise_for_status()
-            headers = {"X-CSRF-Token": r.json()["csrf"]}
-            client.post("/api/command", json={"text": "clear the shelf"}, headers=headers)
-            time.sleep(1.0)  # the task starts: perception and planning join the load
-            for i in range(presses):
-                time.sleep(float(rng.uniform(0.1, 0.3)))
-                n = len(called)
-                pressed_ns.append(time.monotonic_ns())
-                t0 = time.perf_counter()
-                client.post("/api/stop", headers=headers).raise_for_status()
-                t1 = time.perf_counter()
-                if len(called) > n:
-                    latencies.append((called[n] - t0) * 1e3)
-                round_trips.append((t1 - t0) * 1e3)
-                if i % 10 == 9:
-                    client.post(
-                        "/api/resume",
-                        json={"name": "supervisor", "password": "supervisor"},
-                        headers=headers,
-                    )
-                    client.post("/api/command", json={"text": "yes"}, headers=headers)
-                if progress:
-                    print(f"\rpress {i + 1}/{presses}", end="", flush=True)
-        if progress:
-            print()
-        moving = server.station.snapshot().arm_moving
-        setattr(arm, "stop", original)  # noqa: B010
-        load.close()
+        try:
+            pressed_ns, round_trips = _run_presser(server.url, presses, seed, progress)
+        finally:
+            snap = server.station.snapshot()
+            moving = snap.arm_moving
+            after = {"running": snap.running, "tip": snap.tip, "feedback": snap.feedback}
+            after["hazards"] = [h["message"] for h in snap.hazards]
+            setattr(arm, "stop", original)  # noqa: B010
+            load.close()
+    latencies = _stop_latencies(pressed_ns, called_ns)
     p99 = _pct(latencies, 99)
     extra: dict[str, Any] = {}
     if emulator is not None:
-        ctl = _controller_latencies(emulator, pressed_ns)
+        ctl, sessions = _controller_latencies(emulator, pressed_ns)
         extra["controller_stop_ms"] = {
             "measured": len(ctl),
+            "missed": len(pressed_ns) - len(ctl),
+            "sessions": sessions,
             "p50": _pct(ctl, 50),
             "p99": _pct(ctl, 99),
             "max": round(max(ctl), 2) if ctl else 0.0,
             "target_p99_ms": DOOSAN_TARGET_P99_MS,
-            "meets_target": bool(ctl) and _pct(ctl, 99) <= DOOSAN_TARGET_P99_MS,
+            "meets_target": bool(ctl)
+            and len(ctl) == len(pressed_ns)
+            and _pct(ctl, 99) <= DOOSAN_TARGET_P99_MS,
         }
     return {
         "arm": "doosan" if emulator is not None else "sim",
@@ -262,6 +253,7 @@ def _press(
         "target_p99_ms": TARGET_P99_MS,
         "meets_target": bool(latencies) and p99 <= TARGET_P99_MS,
         "arm_moving_after": moving,
+        "station_after": after,
         "load": {
             "llm": llm,
             "llm_calls": len(load.llm_calls),
@@ -276,18 +268,98 @@ def _press(
     }
 
 
-def _controller_latencies(emulator: Any, pressed_ns: list[int]) -> list[float]:
-    """Each press to the first stop() the controller's program called after it (ms)."""
-    if pressed_ns:
-        last = pressed_ns[-1]
-        emulator.wait_for(lambda e: e["kind"] == "stop" and e["t_ns"] >= last, 5.0)
-    stops = sorted(e["t_ns"] for e in emulator.events() if e["kind"] == "stop")
+def _presser(url: str, presses: int, seed: int, conn: Connection) -> None:
+    """The operator's browser, in its own process: log in, start a clearing task, press
+    STOP ``presses`` times 100-300 ms apart (the supervisor resumes every 10 presses).
+
+    Sends ``("progress", i)`` after each press, then ``("done", pressed_ns,
+    round_trip_ms)``, or ``("error", message)``. Times are ``time.monotonic_ns()``,
+    one clock for every process on the machine.
+    """
+    rng = np.random.default_rng(seed)
+    pressed_ns: list[int] = []
+    round_trips: list[float] = []
+    try:
+        with httpx.Client(base_url=url, timeout=10.0) as client:
+            r = client.post("/api/login", json={"name": "operator", "password": "operator"})
+            r.raise_for_status()
+            headers = {"X-CSRF-Token": r.json()["csrf"]}
+            client.post("/api/command", json={"text": "clear the shelf"}, headers=headers)
+            time.sleep(1.0)  # the task starts: perception and planning join the load
+            for i in range(presses):
+                time.sleep(float(rng.uniform(0.1, 0.3)))
+                t0 = time.monotonic_ns()
+                client.post("/api/stop", headers=headers).raise_for_status()
+                round_trips.append((time.monotonic_ns() - t0) / 1e6)
+                pressed_ns.append(t0)
+                if i % 10 == 9:
+                    client.post(
+                        "/api/resume",
+                        json={"name": "supervisor", "password": "supervisor"},
+                        headers=headers,
+                    )
+                    client.post("/api/command", json={"text": "yes"}, headers=headers)
+                conn.send(("progress", i + 1))
+    except httpx.HTTPError as e:
+        conn.send(("error", f"{type(e).__name__}: {e}"))
+        return
+    conn.send(("done", pressed_ns, round_trips))
+
+
+def _run_presser(
+    url: str, presses: int, seed: int, progress: bool
+) -> tuple[list[int], list[float]]:
+    """Run :func:`_presser` in a spawned process; its press times and round trips."""
+    ctx = mp.get_context("spawn")
+    ours, theirs = ctx.Pipe(duplex=False)
+    proc = ctx.Process(target=_presser, args=(url, presses, seed, theirs), name="stop-presser")
+    proc.start()
+    theirs.close()
+    try:
+        while True:
+            if not ours.poll(60.0):
+                raise StationError("the STOP presser went quiet for 60 s")
+            msg = ours.recv()
+            if msg[0] == "progress":
+                if progress:
+                    print(f"\rpress {msg[1]}/{presses}", end="", flush=True)
+                continue
+            if progress:
+                print()
+            if msg[0] == "error":
+                raise StationError(f"the STOP presser failed: {msg[1]}")
+            return list(msg[1]), list(msg[2])
+    except EOFError as e:
+        raise StationError("the STOP presser died") from e
+    finally:
+        proc.join(timeout=10)
+        if proc.is_alive():
+            proc.kill()
+
+
+def _stop_latencies(pressed_ns: list[int], called_ns: list[int]) -> list[float]:
+    """Each press to the first ``arm.stop()`` after it and before the next press (ms)."""
     out = []
-    for t in pressed_ns:
-        after = next((s for s in stops if s >= t), None)
+    ends = [*pressed_ns[1:], None]
+    for t, end in zip(pressed_ns, ends, strict=True):
+        after = next((c for c in called_ns if c >= t and (end is None or c < end)), None)
         if after is not None:
             out.append((after - t) / 1e6)
     return out
+
+
+def _controller_latencies(emulator: Any, pressed_ns: list[int]) -> tuple[list[float], int]:
+    """Each press to the first stop() the controller's program called after it and before
+    the next press (ms); and how many client sessions the controller saw (1: the link
+    never dropped)."""
+    if pressed_ns:
+        last = pressed_ns[-1]
+        with contextlib.suppress(TimeoutError):  # a missing stop is counted, not fatal
+            emulator.wait_for(lambda e: e["kind"] == "stop" and e["t_ns"] >= last, 5.0)
+    events = emulator.events()
+    stops = [e["t_ns"] for e in events if e["kind"] == "stop"]
+    sessions = sum(1 for e in events if e["kind"] == "session_start")
+    return _stop_latencies(pressed_ns, sorted(stops)), sessions
 
 
 __all__ = ["DOOSAN_TARGET_P99_MS", "TARGET_P99_MS", "HalError", "bench_stop"]

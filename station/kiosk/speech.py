@@ -22,6 +22,7 @@ from pathlib import Path
 import numpy as np
 
 from interaction.errors import AudioError, InteractionError
+from interaction.priority import lower_this_thread
 from interaction.speech import audio
 from interaction.speech.stt import SpeechToText, Transcript, create_stt
 from interaction.speech.stt import SttConfig as InteractionStt
@@ -134,7 +135,9 @@ class KioskSpeech:
         with self._stt_lock:
             if self._stt is None:
                 self._stt = ProcessPoolExecutor(
-                    max_workers=1, mp_context=multiprocessing.get_context("spawn")
+                    max_workers=1,
+                    mp_context=multiprocessing.get_context("spawn"),
+                    initializer=lower_this_thread,  # decoding must not delay STOP
                 )
             pool = self._stt
         cfg = self.config.stt
