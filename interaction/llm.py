@@ -2,8 +2,8 @@
 
 Owns the prompt, the JSON schema (its ``target`` is an enum of the scene's box
 ids plus null), the time limit, validation of the output before anything acts
-on it, and :class:`LlmWorker`, which runs calls off the caller's thread behind
-a poll API.
+on it, and :class:`LlmWorker`, which runs calls in a worker process behind a
+poll API.
 
 A parse does not sample free text under a grammar: the fixed instructions and
 few-shot examples are evaluated once at load time and their KV cache is kept;
@@ -23,9 +23,13 @@ from __future__ import annotations
 
 import json
 import math
+import multiprocessing
 import threading
 import time
-from concurrent.futures import Future, ThreadPoolExecutor
+from collections.abc import Callable
+from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import TimeoutError as FutureTimeout
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -35,6 +39,7 @@ from interaction import spatial
 from interaction.errors import (
     BackendMissing,
     InteractionConfigError,
+    LlmError,
     LlmOutputInvalid,
     LlmTimeout,
     ModelMissing,
@@ -350,8 +355,6 @@ def llm_grounding(
     llm: LlmParser, scene: Scene, utterance: str, *, timeout_s: float
 ) -> Grounding | None:
     """The LLM's grounding of an utterance the rules could not parse, or None on failure."""
-    from interaction.errors import LlmError
-
     try:
         intent, target = llm.parse(utterance, scene, timeout_s=timeout_s)
     except LlmError:
@@ -390,43 +393,75 @@ class LlmJob:
             if time.monotonic() > self.deadline + 1.0:
                 raise LlmTimeout("the LLM worker is overdue")
             return None
-        return self._future.result()
+        return self._unwrap(0.0)
 
     def result(self, timeout_s: float) -> Any:
         """Wait for the result at most ``timeout_s``; raises LlmTimeout."""
-        from concurrent.futures import TimeoutError as FutureTimeout
+        return self._unwrap(timeout_s)
 
+    def _unwrap(self, timeout_s: float) -> Any:
         try:
             return self._future.result(timeout=timeout_s)
         except FutureTimeout as e:
             raise LlmTimeout(f"no LLM result within {timeout_s:.1f} s") from e
+        except BrokenProcessPool as e:
+            raise LlmError("the LLM worker process died; start a new LlmWorker") from e
 
     def cancel(self) -> bool:
         """Cancel if not started (a running call ends at its own deadline)."""
         return self._future.cancel()
 
 
-class LlmWorker:
-    """One background thread that owns an :class:`LlmParser`; calls never block the caller."""
+_WORKER_PARSER: LlmParser | None = None
 
-    def __init__(self, parser: LlmParser) -> None:
-        self.parser = parser
-        # llama.cpp and the sampling loop below it keep a core busy for seconds: at a
-        # lower priority than the tree and the kiosk (interaction.priority).
-        self._pool = ThreadPoolExecutor(
-            max_workers=1, thread_name_prefix="llm", initializer=lower_this_thread
+
+def _worker_start(config: LlmConfig) -> None:
+    """In the worker process: background priority, then the model (loaded on first use)."""
+    global _WORKER_PARSER  # noqa: PLW0603 - one parser per worker process, by design
+    lower_this_thread()
+    _WORKER_PARSER = LlmParser(config)
+
+
+def _worker_call(fn: Callable[..., Any], args: tuple[Any, ...]) -> Any:
+    assert _WORKER_PARSER is not None, "not in an LLM worker process"
+    return fn(_WORKER_PARSER, *args)
+
+
+def _grounding(llm: LlmParser, scene: Scene, utterance: str, timeout_s: float) -> Grounding | None:
+    return llm_grounding(llm, scene, utterance, timeout_s=timeout_s)
+
+
+class LlmWorker:
+    """The LLM in a worker process of its own; calls never block the caller.
+
+    A process, not a thread: the sampling loop around llama.cpp is Python and keeps
+    the GIL for much of a multi-second call, which the tree and the kiosk's STOP
+    would wait behind. The process runs at background priority
+    (:mod:`interaction.priority`): lowering a thread of the station's own process
+    instead would invert priorities (a starved low-priority thread holding the GIL
+    stalls every thread of the process; measured: the Doosan link's host timeout
+    fired after 1 s). The model loads in the worker on its first call.
+    """
+
+    def __init__(self, config: LlmConfig | None = None) -> None:
+        self.config = config or LlmConfig()
+        self._pool = ProcessPoolExecutor(
+            max_workers=1,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_worker_start,
+            initargs=(self.config,),
         )
 
     def submit_grounding(self, scene: Scene, utterance: str) -> LlmJob:
         """Start re-parsing ``utterance``; the job's result is a Grounding or None."""
-        t = self.parser.config.timeout_s
-        fut = self._pool.submit(llm_grounding, self.parser, scene, utterance, timeout_s=t)
-        return LlmJob(fut, time.monotonic() + t)
+        t = self.config.timeout_s
+        return self.submit(_grounding, scene, utterance, t, timeout_s=t)
 
-    def submit(self, fn: Any, *args: Any, timeout_s: float | None = None) -> LlmJob:
-        """Run ``fn(parser, *args)`` on the worker."""
-        t = timeout_s or self.parser.config.timeout_s
-        return LlmJob(self._pool.submit(fn, self.parser, *args), time.monotonic() + t)
+    def submit(self, fn: Callable[..., Any], *args: Any, timeout_s: float | None = None) -> LlmJob:
+        """Run ``fn(parser, *args)`` in the worker (``fn`` and the arguments must pickle:
+        a module-level function)."""
+        t = timeout_s or self.config.timeout_s
+        return LlmJob(self._pool.submit(_worker_call, fn, args), time.monotonic() + t)
 
     def close(self) -> None:
         self._pool.shutdown(wait=True, cancel_futures=True)

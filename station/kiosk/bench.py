@@ -32,6 +32,7 @@ import numpy as np
 from core.scene import Scene
 from hal.errors import HalError
 from interaction.errors import InteractionError
+from interaction.llm import LlmParser
 from station.kiosk.config import StationConfig, TtsConfig
 from station.kiosk.live import StationError
 from station.kiosk.server import KioskServer
@@ -75,20 +76,17 @@ class _Load:
             t.join(timeout=60)
 
     def _llm(self, seed: int, boxes: int) -> None:
-        """Parses in a loop on the shipped LLM worker (its thread at background priority)."""
-        from interaction.llm import LlmConfig, LlmParser, LlmWorker
+        """Parses in a loop on the shipped LLM worker (its own process)."""
+        from interaction.llm import LlmWorker
         from sim.generator import generate_scene
-
-        def parse(parser: LlmParser, scene: Scene) -> object:
-            return parser.parse("the box under the blue one please", scene, timeout_s=30)
 
         try:
             scene = generate_scene(seed, boxes)
-            with LlmWorker(LlmParser(LlmConfig())) as worker:
-                worker.submit(lambda p: p.load(), timeout_s=120).result(120)
+            with LlmWorker() as worker:
+                worker.submit(_load_model, timeout_s=120).result(120)
                 while not self.stop.is_set():
                     t0 = time.perf_counter()
-                    worker.submit(parse, scene, timeout_s=30).result(60)
+                    worker.submit(_parse_load, scene, timeout_s=30).result(60)
                     self.llm_calls.append(time.perf_counter() - t0)
         except (InteractionError, OSError, RuntimeError) as e:
             self.errors.append(f"llm: {e}")
@@ -125,6 +123,14 @@ class _Load:
                 self.errors.append(f"stt: {e}")
                 return
             self.stt_calls.append(time.perf_counter() - t0)
+
+
+def _load_model(parser: LlmParser) -> None:
+    parser.load()
+
+
+def _parse_load(parser: LlmParser, scene: Scene) -> object:
+    return parser.parse("the box under the blue one please", scene, timeout_s=30)
 
 
 def _pct(xs: list[float], q: float) -> float:

@@ -37,13 +37,13 @@ def llm() -> LlmParser:
     return p
 
 
-def test_real_constrained_parse_is_valid_and_off_thread(llm: LlmParser) -> None:
-    with LlmWorker(llm) as worker:
+def test_real_constrained_parse_is_valid_and_off_the_callers_process() -> None:
+    with LlmWorker() as worker:
         job = worker.submit_grounding(SCENE_A, "the one coloured like the sky")
         t0 = time.monotonic()
         first = job.poll()  # returns at once while running
         assert time.monotonic() - t0 < 0.1
-        g = job.result(timeout_s=15)
+        g = job.result(timeout_s=60)  # the worker loads the model first
     assert first is None or first is g
     if g is not None:  # None: the model said unknown or ran out of time
         assert g.source == "llm"
@@ -80,3 +80,16 @@ def test_a_tiny_time_limit_is_a_timeout_not_a_late_answer(llm: LlmParser) -> Non
     # The overrun is at most one batch (n_batch tokens), far below a full answer;
     # generous, so that a busy machine does not fail it.
     assert time.monotonic() - t0 < 10.0
+
+
+def _die(_parser: LlmParser) -> None:
+    import os
+
+    os._exit(3)
+
+
+def test_a_dead_llm_worker_is_an_llm_error_not_a_hang() -> None:
+    from interaction.errors import LlmError
+
+    with LlmWorker() as worker, pytest.raises(LlmError, match="worker process died"):
+        worker.submit(_die).result(timeout_s=30)

@@ -34,11 +34,16 @@ def test_lowering_a_worker_thread_leaves_the_calling_thread_at_its_priority() ->
     assert _nice_of(threading.get_native_id()) == before
 
 
-def test_the_llm_workers_thread_runs_at_background_priority() -> None:
-    # No model needed: the worker's thread reports its own nice value.
-    with LlmWorker(LlmParser()) as worker:
-        nice = worker.submit(lambda _p: _nice_of(threading.get_native_id())).result(10)
-    assert nice >= BACKGROUND_NICE
+def _worker_nice(_parser: LlmParser) -> int:
+    return os.getpriority(os.PRIO_PROCESS, 0)
+
+
+def test_the_llm_worker_process_runs_at_background_priority() -> None:
+    # No model needed: the worker process reports its own nice value.
+    before = _nice_of(threading.get_native_id())
+    with LlmWorker() as worker:
+        assert worker.submit(_worker_nice).result(30) >= BACKGROUND_NICE
+    assert _nice_of(threading.get_native_id()) == before  # the caller keeps its own
 
 
 def test_the_tts_worker_process_runs_at_background_priority(tmp_path: Path) -> None:
