@@ -158,7 +158,8 @@ class StateOut(BaseModel):
     feedback: str
     stopped: bool
     hazards: list[HazardOut]
-    arm_moving: bool
+    #: null: the arm's state cannot be read (not "not moving").
+    arm_moving: bool | None
     dialogue: list[DialogueOut]
     task: TaskOut | None
     person_steps: list[PersonStepOut]

@@ -74,7 +74,9 @@ class Snapshot:
     tip: str = ""
     feedback: str = ""
     hazards: list[dict[str, str]] = field(default_factory=list)
-    arm_moving: bool = False
+    #: None: the arm's state cannot be read (a real arm's lost link), so nobody can
+    #: say it is not moving.
+    arm_moving: bool | None = False
     #: The cup's position (shelf frame, m): drawn in the view (the simulated arm is not
     #: rendered by the camera).
     tcp_m: tuple[float, float, float] | None = None
@@ -296,7 +298,7 @@ class LiveStation:
             s.tip = tip.name if tip is not None else ""
             s.feedback = tip.feedback_message if tip is not None else ""
             s.hazards = [{"kind": h.kind, "message": h.message} for h in cell.hazards.active()]
-            s.arm_moving = bool(arm is not None and arm.moving)
+            s.arm_moving = None if arm is None else bool(arm.moving)
             if arm is not None:
                 s.tcp_m = arm.tcp.position_m
             s.dialogue = (s.dialogue + new)[-MAX_DIALOGUE:]

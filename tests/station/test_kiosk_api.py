@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Iterator
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -11,6 +12,7 @@ import pytest
 from fastapi.testclient import TestClient
 
 from hal.errors import ConfigError
+from hal.factory import RigConfig
 from hal.sim.operator import SimOperator
 from station.kiosk.app import create_app, guarded
 from station.kiosk.config import (
@@ -323,3 +325,27 @@ def test_the_example_config_loads() -> None:
     example = Path(station.kiosk.__file__).parent / "station.example.toml"
     cfg = load_config(example)
     assert cfg == StationConfig()
+
+
+class _LinkDropsStation(LiveStation):
+    """A station whose (simulated) arm loses its link after a few hundred calls."""
+
+    def _rig_config(self) -> RigConfig:
+        rig = super()._rig_config()
+        faults = {"comms_lost_after_calls": 300}
+        return replace(rig, arm=replace(rig.arm, settings={**rig.arm.settings, "faults": faults}))
+
+
+def test_an_unreadable_arm_is_shown_as_unknown_not_as_still(tmp_path: Path) -> None:
+    config = kiosk_config(tmp_path)
+    station = _LinkDropsStation(config)
+    station.start()
+    try:
+        until(lambda: station.snapshot().arm_moving is None, 60.0, "the arm's link to drop")
+        with TestClient(guarded(create_app(config, station, KioskSpeech(config)), config)) as c:
+            login(c)
+            r = c.get("/api/state")
+            assert r.status_code == 200, r.text
+            assert r.json()["arm_moving"] is None
+    finally:
+        station.close()

@@ -71,7 +71,11 @@ function render(s) {
   const status = s.stopped ? "STOPPED" : (s.tip ? s.tip + (s.feedback ? ": " + s.feedback : "") : "");
   $("status").textContent = s.running ? status : "the cell is not running";
   $("status").classList.toggle("alarm", s.stopped);
-  $("arm").hidden = !s.arm_moving;
+  // null: the arm's state cannot be read, which is not the same as "not moving"
+  const unknown = s.arm_moving === null;
+  $("arm").hidden = !(s.arm_moving || unknown);
+  $("arm").textContent = unknown ? "ARM STATE UNKNOWN" : "ARM MOVING";
+  $("arm").classList.toggle("alarm", unknown);
   renderDialogue(s.dialogue);
   renderStop(s);
   renderTask(s);
