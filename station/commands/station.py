@@ -79,7 +79,9 @@ def run_bench_stop(args: argparse.Namespace) -> dict[str, Any]:
         print(
             f"load: {load['llm_calls']} LLM calls ({load['llm_call_s']} s each), "
             f"{load['tts_syntheses']} TTS syntheses ({load['tts_s']} s each), "
-            f"{load['stt_decodes']} STT decodes ({load['stt_s']} s each)"
+            f"{load['stt_decodes']} STT decodes ({load['stt_s']} s each); during the "
+            f"presses: {load['calls_during_presses']}"
+            + ("" if load["warm_before_presses"] else " (the load was not warm when they began)")
             + (f"; errors: {load['errors']}" if load["errors"] else "")
         )
     return r

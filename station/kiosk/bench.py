@@ -39,6 +39,8 @@ from station.kiosk.server import KioskServer
 from station.kiosk.speech import KioskSpeech
 
 TARGET_P99_MS = 100.0
+#: The presses start once every load loop has finished a call, or after this long.
+WARM_TIMEOUT_S = 180.0
 #: STOP press -> the (emulated) Doosan controller's stop() call.
 DOOSAN_TARGET_P99_MS = 30.0
 SENTENCE = (
@@ -48,7 +50,11 @@ SENTENCE = (
 
 
 class _Load:
-    """Background work: LLM parses and TTS syntheses in a loop until stopped."""
+    """Background work: LLM parses, TTS syntheses and STT decodes in loops until stopped.
+
+    The presses wait until every loop has finished one call (:meth:`wait_warm`), so the
+    load is running, not still starting, while STOP is measured.
+    """
 
     def __init__(
         self, *, llm: bool, tts: bool, seed: int, boxes: int, speech: KioskSpeech | None
@@ -61,14 +67,33 @@ class _Load:
         self.threads = []
         self.speech = speech
         if llm:
-            self.threads.append(threading.Thread(target=self._llm, args=(seed, boxes), daemon=True))
+            self.threads.append(
+                threading.Thread(target=self._llm, args=(seed, boxes), name="llm", daemon=True)
+            )
         if tts:
-            self.threads.append(threading.Thread(target=self._tts, daemon=True))
-            self.threads.append(threading.Thread(target=self._stt, daemon=True))
+            self.threads.append(threading.Thread(target=self._tts, name="tts", daemon=True))
+            self.threads.append(threading.Thread(target=self._stt, name="stt", daemon=True))
 
     def start(self) -> None:
         for t in self.threads:
             t.start()
+
+    def wait_warm(self, timeout_s: float) -> bool:
+        """True once each loop has completed a call (or given up with an error)."""
+        deadline = time.monotonic() + timeout_s
+        while time.monotonic() < deadline:
+            loops = [(self.llm_calls, "llm"), (self.tts_calls, "tts"), (self.stt_calls, "stt")]
+            started = {t.name for t in self.threads}
+            if all(
+                calls or name not in started or any(e.startswith(name) for e in self.errors)
+                for calls, name in loops
+            ):
+                return True
+            time.sleep(0.1)
+        return False
+
+    def counts(self) -> tuple[int, int, int]:
+        return len(self.llm_calls), len(self.tts_calls), len(self.stt_calls)
 
     def close(self) -> None:
         self.stop.set()
@@ -219,9 +244,12 @@ def _press(
 
         setattr(arm, "stop", timed_stop)  # noqa: B010 (instance attribute: wraps the HAL call)
         load.start()
+        warm = load.wait_warm(WARM_TIMEOUT_S)
+        before = load.counts()
         try:
             pressed_ns, round_trips = _run_presser(server.url, presses, seed, progress)
         finally:
+            during = tuple(b - a for a, b in zip(before, load.counts(), strict=True))
             snap = server.station.snapshot()
             moving = snap.arm_moving
             after = {"running": snap.running, "tip": snap.tip, "feedback": snap.feedback}
@@ -270,6 +298,8 @@ def _press(
             "stt_decodes": len(load.stt_calls),
             "stt_s": round(float(np.mean(load.stt_calls)), 2) if load.stt_calls else None,
             "errors": sorted(set(load.errors))[:5],
+            "warm_before_presses": warm,
+            "calls_during_presses": dict(zip(("llm", "tts", "stt"), during, strict=True)),
         },
     }
 
