@@ -103,14 +103,15 @@ class Cell:
         self.plan_config = replace(plan, timing=timing)
         self.clock = rig.clock
         self.outbox = Outbox()
-        #: The arm as the tree commands it (each command also logged).
-        self.arm = LoggedArm(rig.arm, self.outbox, rig.clock)
+        self.hazards = Hazards()
+        #: The arm as the tree commands it (each command also logged; a failed motion
+        #: command latches arm_fault).
+        self.arm = LoggedArm(rig.arm, self.outbox, rig.clock, self.hazards)
         self.fx = Effectors(self.arm, rig.suction)
         self.workers = Workers(rig.clock)
         self.stream = CameraStream(
             rig.camera, rig.clock, monitor_period_s=self.config.monitor_period_s
         )
-        self.hazards = Hazards()
         self.monitor = MotionMonitor(self.config.motion_threshold_m)
         self.perceiver = perceiver or Perceiver(self.config.perception)
         self.dialogue = Dialogue()

@@ -108,6 +108,8 @@ class ArmCommandPayload(TypedDict):
     target_m: list[float] | None
     q_rad: list[float] | None
     speed: float | None
+    #: Why the arm refused or failed the command (absent or null: accepted).
+    error: NotRequired[str | None]
 
 
 class SuctionPayload(TypedDict):
@@ -323,6 +325,7 @@ SCHEMAS: dict[str, tuple[str, Schema]] = {
         "shelfmate.hal.ArmCommand",
         _obj(
             "Arm command",
+            optional={"error": _null(_STR)},
             t_s=_NUM,
             kind=_enum("move_linear", "move_joint", "stop"),
             target_m=_null(_VEC3),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import replace
+from typing import Any
 
 import py_trees
 import pytest
@@ -283,3 +284,35 @@ def test_the_planner_times_the_robot_by_the_rigs_arm_and_the_skills_motion() -> 
             cell.close()
     with create_rig(RigConfig(), scene=generate_scene(1, 4)) as rig:
         assert rig.arm.spec() == TimingConfig().arm  # the defaults agree too
+
+
+def test_arm_command_timeout_seed0_stops_and_moves_nothing_until_a_person_resumes(
+    perceiver: Perceiver,
+) -> None:
+    # Fault class "arm command timeout": a move_linear that times out may have started,
+    # so the arm is stopped and held (found unsafe by a fault probe: the tree planned
+    # again and moved 1.5 s later, with nobody resuming).
+    sc = make_scenario("extract", 0)
+    sc = replace(sc, hal_settings={"arm": {"faults": {"timeout_on": {"move_linear": 1}}}})
+    seen: dict[str, Any] = {}
+
+    def hook(cell: Cell, runner: Runner) -> None:
+        def on_tick(tree: py_trees.trees.BehaviourTree, info: TickInfo) -> None:
+            faulted = any(h.kind == "arm_fault" for h in cell.hazards.active())
+            arm = cell.rig.arm.state()
+            if faulted and "fault_tick" not in seen:
+                seen["fault_tick"], seen["tcp"] = info.tick, arm.tcp.position_m
+                seen["message"] = cell.hazards.active()[0].message
+            elif faulted:
+                assert not arm.moving, f"tick {info.tick}: moving while the fault is latched"
+                assert arm.tcp.position_m == seen["tcp"], "the arm moved while stopped"
+            elif "fault_tick" in seen:
+                seen.setdefault("resumed_tick", info.tick)
+
+        runner.add_handler(on_tick)
+
+    r = run_scenario(sc, perceiver=perceiver, max_s=300, hooks=[hook])
+    assert "fault_tick" in seen, "the timed-out command was not taken as a fault"
+    assert "move_linear failed (DeviceTimeout" in seen["message"]
+    assert "resumed_tick" in seen
+    assert r.success, (r.reason, r.said)
