@@ -44,6 +44,11 @@ class CellConfig:
     max_questions: int = 3
     max_replans: int = 6
     max_frame_age_s: float = 2.5
+    #: A look whose frame was dropped asks for the next one, this many times.
+    frame_retries: int = 10
+    #: Stopped this long with a cause a resume cannot clear (a camera that sends
+    #: nothing new): the task is given up; the cell stays stopped (never resumes itself).
+    give_up_stopped_s: float = 60.0
     monitor_period_s: float = 1.0
     motion_threshold_m: float = 0.03
     #: A box found more than this from where it was expected means the shelf changed.
@@ -79,7 +84,14 @@ class CellConfig:
                 )
         if self.verify_looks < 1:
             raise ConfigError(f"CellConfig.verify_looks must be >= 1, got {self.verify_looks}")
-        for name in ("answer_timeout_s", "max_frame_age_s", "monitor_period_s"):
+        if self.frame_retries < 0:
+            raise ConfigError(f"CellConfig.frame_retries must be >= 0, got {self.frame_retries}")
+        for name in (
+            "answer_timeout_s",
+            "max_frame_age_s",
+            "monitor_period_s",
+            "give_up_stopped_s",
+        ):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"CellConfig.{name} must be > 0")
 

@@ -79,6 +79,7 @@ class PerceptionRun:
         self.job: Job | None = None
         self.error: str | None = None
         self.result: Look | None = None
+        self.retries = 0
 
     def start(self) -> None:
         self.ticket, self.job, self.error, self.result = (
@@ -87,6 +88,7 @@ class PerceptionRun:
             None,
             None,
         )
+        self.retries = 0
 
     def poll(self, previous: Scene | None) -> bool:
         """True when done (``result`` or ``error`` set)."""
@@ -96,7 +98,11 @@ class PerceptionRun:
             if not self.ticket.done:
                 return False
             if self.ticket.frame is None:
-                self.error = f"no camera frame: {self.ticket.error}"
+                if self.retries < self.cell.config.frame_retries:  # a dropped frame: the next
+                    self.retries += 1
+                    self.ticket = self.cell.stream.request()
+                    return False
+                self.error = f"no camera frame in {self.retries + 1} tries: {self.ticket.error}"
                 return True
             self.job = self.cell.workers.submit(
                 "perceive",
@@ -656,7 +662,7 @@ class ReportDone(CellBehaviour):
             self.cell.say("done_gone", box=goal.target)
         else:
             self.cell.say("done_off", box=goal.target)
-        _finish(self.cell, goal, "succeeded", None)
+        finish_task(self.cell, goal, "succeeded", None)
         self.bb.goal, self.bb.accepted, self.bb.roles = None, None, None
         return Status.SUCCESS
 
@@ -670,7 +676,7 @@ class ReportFailure(CellBehaviour):
         reason = self.bb.failure or "unknown reason"
         goal: Goal | None = self.bb.goal
         if goal is not None:
-            _finish(self.cell, goal, "failed", reason)
+            finish_task(self.cell, goal, "failed", reason)
         else:
             self.cell.outcome = {"state": "failed", "reason": reason, "t_s": self.now()}
             self.cell.cross_check = False
@@ -679,7 +685,8 @@ class ReportFailure(CellBehaviour):
         return Status.SUCCESS
 
 
-def _finish(cell: Cell, goal: Goal, state: str, reason: str | None) -> None:
+def finish_task(cell: Cell, goal: Goal, state: str, reason: str | None) -> None:
+    """Record the task's end (the log's /task, the cell's outcome)."""
     cell.outbox.put(
         "/task",
         {

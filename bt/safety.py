@@ -12,6 +12,7 @@ import py_trees
 from py_trees.common import Status
 
 from bt.base import CellBehaviour
+from bt.mission import finish_task
 from hal.errors import HalError
 from interaction.parser import parse
 from interaction.types import Intent
@@ -108,12 +109,17 @@ class SafeStop(CellBehaviour):
 
     RUNNING while stopped; SUCCESS once resumed (the mission then starts over from
     recovery and perception). Reads and clears ``resume``. Each hazard goes to the
-    log as raised when the stop begins and cleared when resumed.
+    log as raised when the stop begins and cleared when resumed. A resume that could
+    not clear a cause (the camera still sends nothing new), with the cell stopped for
+    ``give_up_stopped_s``: the task is given up (``goal`` and the task's keys cleared,
+    so no later resume restarts it); the cell stays stopped.
     """
 
-    keys = ("resume",)
+    keys = ("resume", "goal", "request", "accepted", "roles", "plan")
 
     def initialise(self) -> None:
+        self._since_s = self.now()
+        self._left = ""
         cell = self.cell
         cell.arm.stop()
         active = cell.hazards.active()
@@ -129,16 +135,28 @@ class SafeStop(CellBehaviour):
     def update(self) -> Status:
         if not self.bb.resume:
             self.feedback_message = "stopped; waiting for a person to resume"
+            self._give_up_if_stuck()
             return Status.RUNNING
         self.bb.resume = False
         left = self._clear_what_can_be_cleared()
         if left:
+            self._left = left
             self.cell.say("cannot_resume", left=left)
             return Status.RUNNING
         self.cell.moved_boxes = []
         self.cell.monitor.clear()
         self.cell.say("resuming")
         return Status.SUCCESS
+
+    def _give_up_if_stuck(self) -> None:
+        stopped_s = self.now() - self._since_s
+        goal = self.bb.goal
+        if not self._left or goal is None or stopped_s < self.cell.config.give_up_stopped_s:
+            return
+        self.cell.say("give_up_stopped", seconds=f"{stopped_s:.0f}", left=self._left)
+        finish_task(self.cell, goal, "failed", f"stopped for {stopped_s:.0f} s: {self._left}")
+        self.bb.goal, self.bb.request, self.bb.accepted = None, None, None
+        self.bb.roles, self.bb.plan = None, None
 
     def _clear_what_can_be_cleared(self) -> str:
         cell, left = self.cell, []

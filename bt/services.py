@@ -18,12 +18,12 @@
 
 from __future__ import annotations
 
-import atexit
 import concurrent.futures as cf
 import multiprocessing
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from multiprocessing.util import Finalize
 from typing import Any
 
 import numpy as np
@@ -63,14 +63,20 @@ _PLANNER_LOCK = threading.Lock()
 
 
 def planner_pool() -> cf.ProcessPoolExecutor:
-    """The planning process, started once per program and shared by every cell."""
+    """The planning process, started once per program and shared by every cell.
+
+    It is shut down when its program exits, before multiprocessing joins the child
+    processes (a multiprocessing finalizer, not atexit: in a program that is itself
+    a multiprocessing worker, the join comes first and would wait for it forever).
+    """
     global _PLANNER  # noqa: PLW0603 - one planning process per program, by design
     with _PLANNER_LOCK:
         if _PLANNER is None:
             _PLANNER = cf.ProcessPoolExecutor(
                 max_workers=1, mp_context=multiprocessing.get_context("spawn")
             )
-            atexit.register(_PLANNER.shutdown, wait=False, cancel_futures=True)
+            # Priority above the queues' own finalizers (10): they must still feed it.
+            Finalize(None, _PLANNER.shutdown, kwargs={"cancel_futures": True}, exitpriority=100)
         return _PLANNER
 
 
@@ -204,6 +210,8 @@ class Hazards:
     def __init__(self) -> None:
         self._active: dict[str, Hazard] = {}
         self._lock = threading.Lock()
+        #: Every hazard latched this shift, in order (a kind again after a clear, too).
+        self.history: list[Hazard] = []
 
     def raise_(self, kind: str, message: str, t_s: float) -> bool:
         """Latch a hazard; True when it is new."""
@@ -212,6 +220,7 @@ class Hazards:
                 return False
             h = Hazard(kind, message, t_s)
             self._active[kind] = h
+            self.history.append(h)
             return True
 
     def active(self) -> list[Hazard]:

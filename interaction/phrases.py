@@ -52,6 +52,11 @@ PHRASES: dict[str, tuple[ActKind, str]] = {
     "stopped": (K.RESUME_PROMPT, "Stopped: {why}. Say resume when it is safe."),
     "cannot_resume": (K.REPORT, "I cannot resume yet: {left}."),
     "resuming": (K.ACK, "Resuming."),
+    "give_up_stopped": (
+        K.REPORT,
+        "I have been stopped for {seconds} seconds and {left}; I give up this task and stay "
+        "stopped until a person resumes.",
+    ),
 }
 
 
