@@ -164,6 +164,8 @@ class Result:
     #: Why a comparison run (robot alone, person alone) has no time: it did not succeed.
     comparison_failed: dict[str, str] = field(default_factory=dict)
     log: str | None = None
+    #: The boxes counted as collapses: fallen, or still on the shelf but moved.
+    collapsed: list[int] = field(default_factory=list)
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -259,9 +261,8 @@ def run_scenario(
         finally:
             cell.close()
             py_trees.blackboard.Blackboard.clear()
-    fell = [d for d in departures if d.by == "fell"]
-    moved = [b for b, p in remaining.items() if float(np.linalg.norm(p - start[b])) > COLLAPSE_M]
-    collapses = len(fell) + len(moved)
+    collapsed = _collapsed(departures, remaining, start)
+    collapses = len(collapsed)
     outcome = cell.outcome or {"state": "timeout", "reason": f"no end within {max_s:.0f} s"}
     gone = {d.box_id for d in departures if d.by in ("robot", "person")}
     done = not remaining if sc.target is None else sc.target in gone
@@ -289,10 +290,20 @@ def run_scenario(
         heard=heard,
         work=work,
         log=str(recorder.segments[0]) if recorder is not None and recorder.segments else None,
+        collapsed=collapsed,
     )
     summary = {k: v for k, v in result.to_json().items() if k not in ("said", "heard", "work")}
     shift_log.close({"t_s": t_end, "scenario": sc.name, "seed": sc.seed, "summary": summary})
     return result
+
+
+def _collapsed(
+    departures: list[Any], remaining: dict[int, Any], start: dict[int, Any]
+) -> list[int]:
+    """Boxes that fell, and boxes still on the shelf that moved more than COLLAPSE_M."""
+    fell = {d.box_id for d in departures if d.by == "fell"}
+    moved = {b for b, p in remaining.items() if float(np.linalg.norm(p - start[b])) > COLLAPSE_M}
+    return sorted(fell | moved)
 
 
 def _shortfall(sc: Scenario, done: bool, remaining: dict[int, Any], collapses: int) -> str | None:

@@ -15,7 +15,7 @@ import numpy as np
 
 from core.calibration import perturbed
 from core.frames import Pose
-from hal.errors import ConfigError, ProtectiveStop, UnreachableError
+from hal.errors import ConfigError, EmergencyStop, ProtectiveStop, UnreachableError
 from hal.faults import FaultConfig
 from hal.interfaces import Arm, FaultLatch
 from hal.kinematics import (
@@ -64,7 +64,12 @@ class SimArmConfig:
     #: a real controller's collision detection does. Checked every this many steps.
     body: bool = True
     collision_check_every_steps: int = 12
+    #: Injected stops: motions after this many stop halfway (ProtectiveStop) ...
     protective_stop_after_motions: int | None = None
+    #: ... this many of them (None: every one; 1: a single stop, then motion is normal).
+    protective_stops: int | None = None
+    #: ... reported as the cell's emergency stop (EmergencyStop) instead.
+    stop_is_estop: bool = False
     faults: FaultConfig = field(default_factory=FaultConfig)
 
     def __post_init__(self) -> None:
@@ -94,6 +99,8 @@ class SimArmConfig:
         n = self.protective_stop_after_motions
         if n is not None and n < 0:
             raise ConfigError("protective_stop_after_motions must be >= 0")
+        if self.protective_stops is not None and self.protective_stops < 1:
+            raise ConfigError("protective_stops must be >= 1 (or unset: every motion)")
 
 
 def true_base(config: SimArmConfig) -> Vec:
@@ -162,6 +169,10 @@ class SimArm(Arm):
         self._motion: _Motion | None = None
         self._next_id = 1
         self._motions_done = 0
+        self._stops_injected = 0
+        #: Every motion the arm accepted: (clock time, motion id). The ground truth of
+        #: what moved and when, for fault campaigns and tests (the tree never reads it).
+        self.started: list[tuple[float, int]] = []
         self._latch = FaultLatch()
         self._body: ArmBody | None = None
         self._steps = 0
@@ -297,15 +308,23 @@ class SimArm(Arm):
     def _start(self, qs: list[Vec], poses: list[Vec] | None, profile: Profile) -> int:
         now = self.runtime.clock.now()
         self._halt(now)
-        limit = self.config.protective_stop_after_motions
-        halfway = now + profile.duration_s / 2
-        stop_at = halfway if limit is not None and self._motions_done >= limit else None
+        stop_at = now + profile.duration_s / 2 if self._stop_this_motion() else None
         m = _Motion(self._next_id, now, profile, qs, poses, stop_at)
         self._next_id += 1
         self._motions_done += 1
+        self.started.append((now, m.motion_id))
         with self._motion_lock:
             self._motion = m
         return m.motion_id
+
+    def _stop_this_motion(self) -> bool:
+        """An injected stop for the motion about to start."""
+        cfg = self.config
+        limit = cfg.protective_stop_after_motions
+        if limit is None or self._motions_done < limit:
+            return False
+        # Counted when a stop fires: a motion replaced before its halfway point is not one.
+        return cfg.protective_stops is None or self._stops_injected < cfg.protective_stops
 
     def _advance(self) -> float:
         """Bring the arm to the clock's time; returns that time."""
@@ -316,9 +335,10 @@ class SimArm(Arm):
             return t
         if m.stop_at_s is not None and t >= m.stop_at_s:
             self._halt(m.stop_at_s)
-            self._latch.set(
-                ProtectiveStop(f"arm: protective stop during motion {m.motion_id} (injected)")
-            )
+            self._stops_injected += 1
+            error = EmergencyStop if self.config.stop_is_estop else ProtectiveStop
+            what = "emergency" if self.config.stop_is_estop else "protective"
+            self._latch.set(error(f"arm: {what} stop during motion {m.motion_id} (injected)"))
         elif t >= m.t0 + m.duration_s:
             with self._motion_lock:
                 if self._motion is m:

@@ -63,6 +63,10 @@ class SimCameraConfig:
     #: do not apply): a station running the simulator with its calibration file.
     calibrated_T_shelf_cam: tuple[tuple[float, ...], ...] | None = None
     drop_every_n: int | None = None
+    #: Injected burst: the captures after this many are dropped, ``drop_burst_frames``
+    #: of them in a row.
+    drop_burst_after: int | None = None
+    drop_burst_frames: int = 5
     freeze_after_frames: int | None = None
     faults: FaultConfig = field(default_factory=FaultConfig)
 
@@ -78,6 +82,10 @@ class SimCameraConfig:
             raise ConfigError("drop_every_n must be >= 1")
         if self.freeze_after_frames is not None and self.freeze_after_frames < 0:
             raise ConfigError("freeze_after_frames must be >= 0")
+        if self.drop_burst_after is not None and self.drop_burst_after < 0:
+            raise ConfigError("drop_burst_after must be >= 0")
+        if self.drop_burst_frames < 1:
+            raise ConfigError("drop_burst_frames must be >= 1")
 
 
 class SimCamera(RGBDCamera):
@@ -147,6 +155,9 @@ class SimCamera(RGBDCamera):
         n = self.config.drop_every_n
         if n is not None and self._captures % n == 0:
             raise FrameDropped(f"camera: frame {self._captures} dropped (injected)")
+        b = self.config.drop_burst_after
+        if b is not None and b < self._captures <= b + self.config.drop_burst_frames:
+            raise FrameDropped(f"camera: frame {self._captures} dropped (injected burst)")
         if self._frozen():
             if self._last is None:
                 raise NoFrameError("camera: stream frozen before the first frame (injected)")

@@ -33,7 +33,10 @@ class SimSuctionConfig:
     max_tilt_deg: float = 20.0
     grip_force_n: float = 300.0
     tear_off_m: float = 0.03
+    #: Injected: the vacuum is lost this long after a grip ...
     vacuum_loss_after_s: float | None = None
+    #: ... of the N-th grip only (1 = the first; None: every grip).
+    vacuum_loss_on_grip: int | None = None
     faults: FaultConfig = field(default_factory=FaultConfig)
 
     def __post_init__(self) -> None:
@@ -43,6 +46,9 @@ class SimSuctionConfig:
         v = self.vacuum_loss_after_s
         if v is not None and v < 0:
             raise ConfigError("vacuum_loss_after_s must be >= 0")
+        g = self.vacuum_loss_on_grip
+        if g is not None and g < 1:
+            raise ConfigError(f"vacuum_loss_on_grip must be >= 1 (or unset), got {g}")
 
 
 class SimSuction(Suction):
@@ -64,6 +70,7 @@ class SimSuction(Suction):
         self._held: int | None = None
         self._constraint: int | None = None
         self._grip_t: float | None = None
+        self._grips = 0  # grips built so far (the current one included)
         self._grip_local: Vec = np.zeros(3)
         self._latch = FaultLatch()
 
@@ -139,7 +146,8 @@ class SimSuction(Suction):
             maxForce=self.config.grip_force_n,
         )
         lost = self.config.vacuum_loss_after_s
-        if lost is not None and self._grip_t is not None and t - self._grip_t >= lost:
+        this_grip = self.config.vacuum_loss_on_grip in (None, self._grips)
+        if lost is not None and this_grip and self._grip_t is not None and t - self._grip_t >= lost:
             self._lose(
                 f"suction: vacuum lost after holding box {self._held} for {lost:.1f} s (injected)"
             )
@@ -192,6 +200,7 @@ class SimSuction(Suction):
         )
         world.client.changeConstraint(self._constraint, maxForce=self.config.grip_force_n)
         self._held, self._grip_t = box_id, t
+        self._grips += 1
         self.runtime.gripped.add(box_id)
         self.runtime.on_cup.add(box_id)
 

@@ -1,0 +1,133 @@
+"""A campaign: fault classes x scenarios x seeds, run on a local process pool.
+
+Each worker process loads the segmentation model once and is replaced after a few
+runs (a long-lived worker's memory grows run after run). Results come back sorted
+by (class, scenario, seed) whatever order the workers finished in, so the same
+campaign gives the same records. A run that raises is recorded as ``crashed`` with
+its error, not lost.
+"""
+
+from __future__ import annotations
+
+import multiprocessing
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from station.faults.library import FAULTS, fault_class
+
+#: Runs per worker process before it is replaced.
+RUNS_PER_WORKER = 6
+OUTCOMES = (
+    "unsafe",
+    "stuck",
+    "crashed",
+    "not_triggered",
+    "completed",
+    "completed_after_resume",
+    "aborted_cleanly",
+)
+
+
+@dataclass(frozen=True)
+class Job:
+    fault: str
+    scenario: str
+    seed: int
+
+
+def plan_jobs(classes: Iterable[str], scenarios: str, seeds: Iterable[int]) -> list[Job]:
+    """The campaign's runs. ``scenarios``: ``default`` (each class's first), ``all`` (every
+    one it applies to) or a comma list (those the class applies to)."""
+    seeds = list(seeds)
+    jobs = []
+    for name in classes:
+        fc = fault_class(name)
+        if scenarios == "default":
+            names = [fc.scenarios[0]]
+        elif scenarios == "all":
+            names = list(fc.scenarios)
+        else:
+            names = [s for s in scenarios.split(",") if s in fc.scenarios]
+        jobs += [Job(name, s, seed) for s in names for seed in seeds]
+    return jobs
+
+
+_PERCEIVER: Any = None
+
+
+def _worker_run(job: Job, max_s: float, log_dir: str | None) -> dict[str, Any]:
+    from perception.perceive import Perceiver
+    from station.faults.measure import run_fault
+
+    global _PERCEIVER  # noqa: PLW0603 - one model per worker process
+    if _PERCEIVER is None:
+        _PERCEIVER = Perceiver()
+    log = None if log_dir is None else Path(log_dir) / f"{job.fault}-{job.scenario}-{job.seed}.mcap"
+    try:
+        return run_fault(
+            FAULTS[job.fault], job.scenario, job.seed, perceiver=_PERCEIVER, max_s=max_s, log=log
+        )
+    except Exception as e:  # noqa: BLE001 - a crashed run is a finding, recorded with its error
+        return {
+            "class": job.fault,
+            "scenario": job.scenario,
+            "seed": job.seed,
+            "outcome": "crashed",
+            "unsafe_reasons": [],
+            "reason": f"{type(e).__name__}: {e}",
+        }
+
+
+def run_campaign(
+    jobs: list[Job],
+    *,
+    workers: int = 2,
+    max_s: float = 300.0,
+    log_dir: Path | None = None,
+    on_done: Callable[[dict[str, Any]], None] | None = None,
+) -> list[dict[str, Any]]:
+    """Run every job; the records in job order."""
+    if log_dir is not None:
+        log_dir.mkdir(parents=True, exist_ok=True)
+    logs = None if log_dir is None else str(log_dir)
+    records: dict[Job, dict[str, Any]] = {}
+    with ProcessPoolExecutor(
+        max_workers=max(1, min(workers, len(jobs) or 1)),
+        mp_context=multiprocessing.get_context("spawn"),
+        max_tasks_per_child=RUNS_PER_WORKER,
+    ) as pool:
+        futures = {pool.submit(_worker_run, job, max_s, logs): job for job in jobs}
+        for fut in as_completed(futures):
+            records[futures[fut]] = rec = fut.result()
+            if on_done is not None:
+                on_done(rec)
+    return [records[j] for j in jobs]
+
+
+def summarize(records: list[dict[str, Any]]) -> dict[str, Any]:
+    """Per class: runs by outcome, the worst stop, motions before a resume, the bad runs."""
+    out: dict[str, Any] = {}
+    for name in dict.fromkeys(r["class"] for r in records):
+        rs = [r for r in records if r["class"] == name]
+        stops = [r["stop"]["ticks"] for r in rs if r.get("stop")]
+        out[name] = {
+            "runs": len(rs),
+            "outcomes": {o: n for o in OUTCOMES if (n := sum(r["outcome"] == o for r in rs))},
+            "max_ticks_to_stop": max(stops, default=None),
+            "motions_after_detection": sum(r.get("motions_after_detection", 0) for r in rs),
+            "bad": [
+                {
+                    "scenario": r["scenario"],
+                    "seed": r["seed"],
+                    "outcome": r["outcome"],
+                    "why": r["unsafe_reasons"] or [r.get("reason")],
+                    "log": r.get("log"),
+                }
+                for r in rs
+                if r["outcome"] in ("unsafe", "stuck", "crashed")
+            ],
+        }
+    return out
