@@ -1,7 +1,7 @@
 """A campaign: fault classes x scenarios x seeds, run on a local process pool.
 
-Each worker process loads the segmentation model once and is replaced after a few
-runs (a long-lived worker's memory grows run after run). Results come back sorted
+Each worker process loads the segmentation model once; the pool is replaced after a
+few runs per worker (a long-lived worker's memory grows run after run). Results come back sorted
 by (class, scenario, seed) whatever order the workers finished in, so the same
 campaign gives the same records. A run that raises is recorded as ``crashed`` with
 its error, not lost.
@@ -18,7 +18,7 @@ from typing import Any
 
 from station.faults.library import FAULTS, fault_class
 
-#: Runs per worker process before it is replaced.
+#: Runs per worker process before the pool is replaced.
 RUNS_PER_WORKER = 6
 OUTCOMES = (
     "unsafe",
@@ -94,16 +94,21 @@ def run_campaign(
         log_dir.mkdir(parents=True, exist_ok=True)
     logs = None if log_dir is None else str(log_dir)
     records: dict[Job, dict[str, Any]] = {}
-    with ProcessPoolExecutor(
-        max_workers=max(1, min(workers, len(jobs) or 1)),
-        mp_context=multiprocessing.get_context("spawn"),
-        max_tasks_per_child=RUNS_PER_WORKER,
-    ) as pool:
-        futures = {pool.submit(_worker_run, job, max_s, logs): job for job in jobs}
-        for fut in as_completed(futures):
-            records[futures[fut]] = rec = fut.result()
-            if on_done is not None:
-                on_done(rec)
+    n = max(1, min(workers, len(jobs) or 1))
+    # A fresh pool per batch of about RUNS_PER_WORKER runs per worker, not the pool's
+    # max_tasks_per_child: on Python 3.11 a pool replacing its workers could hang with
+    # no worker left (seen here, 18 minutes into a campaign).
+    batch = n * RUNS_PER_WORKER
+    for start in range(0, len(jobs), batch):
+        todo = jobs[start : start + batch]
+        with ProcessPoolExecutor(
+            max_workers=n, mp_context=multiprocessing.get_context("spawn")
+        ) as pool:
+            futures = {pool.submit(_worker_run, job, max_s, logs): job for job in todo}
+            for fut in as_completed(futures):
+                records[futures[fut]] = rec = fut.result()
+                if on_done is not None:
+                    on_done(rec)
     return [records[j] for j in jobs]
 
 
