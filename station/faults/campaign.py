@@ -10,6 +10,7 @@ its error, not lost.
 from __future__ import annotations
 
 import multiprocessing
+import os
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -58,6 +59,12 @@ def plan_jobs(classes: Iterable[str], scenarios: str, seeds: Iterable[int]) -> l
 _PERCEIVER: Any = None
 
 
+def _worker_start() -> None:
+    """Native libraries print to fd 1 (PyBullet's b3Warning): a worker's stdout goes to
+    stderr, so the parent's stdout stays one JSON object under ``--json``."""
+    os.dup2(2, 1)
+
+
 def _worker_run(job: Job, max_s: float, log_dir: str | None) -> dict[str, Any]:
     from perception.perceive import Perceiver
     from station.faults.measure import run_fault
@@ -102,7 +109,9 @@ def run_campaign(
     for start in range(0, len(jobs), batch):
         todo = jobs[start : start + batch]
         with ProcessPoolExecutor(
-            max_workers=n, mp_context=multiprocessing.get_context("spawn")
+            max_workers=n,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_worker_start,
         ) as pool:
             futures = {pool.submit(_worker_run, job, max_s, logs): job for job in todo}
             for fut in as_completed(futures):

@@ -145,7 +145,10 @@ def _measure(
         "stop": None if still is None else {"tick": still.tick, "ticks": still.tick - detect.tick},
         "resumed": None if cleared is None else {"tick": cleared.tick},
         "motions_after_detection": len(moved),
-        "on_cup_at_detection": list(detect.on_cup) if first.kind == "vacuum_lost" else [],
+        # The box the lost vacuum dropped: on the cup in the tick before the detection.
+        "on_cup_at_detection": list(ticks[max(at - 1, 0)].on_cup)
+        if first.kind == "vacuum_lost"
+        else [],
     }
 
 
