@@ -69,6 +69,11 @@ def _clip(subject: Polygon, clip: Polygon) -> Polygon:
     return out
 
 
+def clip_convex(subject: Polygon, clip: Polygon) -> Polygon:
+    """The part of ``subject`` inside the convex, counter-clockwise polygon ``clip``."""
+    return _clip(subject, clip)
+
+
 def polygon_area(poly: Polygon) -> float:
     return 0.5 * abs(
         sum(

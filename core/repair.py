@@ -176,8 +176,15 @@ def _boxes_below(box: Box, boxes: dict[int, Box]) -> list[Box]:
         for other in boxes.values()
         if other.id != box.id
         and other.bottom_z < box.bottom_z - CONTACT_TOL_M
+        and _near_xy(box, other)
         and footprint_overlap_m2(box, other) >= MIN_CONTACT_AREA_M2
     ]
+
+
+def _near_xy(a: Box, b: Box) -> bool:
+    """The circles around the two footprints meet (a cheap test before clipping them)."""
+    reach = (math.hypot(a.size[0], a.size[1]) + math.hypot(b.size[0], b.size[1])) / 2
+    return math.dist(a.position[:2], b.position[:2]) <= reach
 
 
 def _highest_below(box: Box, boxes: dict[int, Box], scene: Scene) -> float:
