@@ -49,6 +49,26 @@ OVERHANG = Scene(
     )
 )
 SIDE_BY_SIDE = Scene(boxes=(cube(1, 0.2, 0.0), cube(2, 0.5, 0.0), cube(3, 0.8, 0.0)))
+TWO_UP = Scene(boxes=(cube(1, 0.2, 0.0), cube(2, 0.5, 0.0), cube(3, 0.8, 0.0), cube(4, 0.35, 0.2)))
+# Box 2 is a lever sticking out to the right of box 1: alone it would tip; box 3 on
+# its left end is the counterweight that keeps it (and itself) up.
+COUNTERWEIGHT = Scene(
+    boxes=(
+        cube(1, 0.3, 0.0),
+        Box(id=2, size=(0.36, 0.2, 0.04), position=(0.46, 0.1, 0.22)),
+        Box(id=3, size=(0.16, 0.2, 0.30), position=(0.34, 0.1, 0.39)),
+    )
+)
+#: What the naive mode (the paper's simulation) answers on each hand-built scene.
+NAIVE_ANSWERS = {
+    "column": (SINGLE_COLUMN, {1: (), 2: (1,), 3: (1, 2)}),
+    "bridge": (BRIDGE, {1: (), 2: (), 3: (1, 2)}),
+    "box_across_a_gap": (TWO_UP, {1: (), 2: (), 3: (), 4: (1, 2)}),
+    "pyramid": (PYRAMID, {1: (), 2: (), 3: (), 4: (2,), 5: (2,), 6: (2, 4, 5)}),
+    "overhang": (OVERHANG, {1: (), 2: (), 3: (1,)}),
+    "side_by_side": (SIDE_BY_SIDE, {1: (), 2: (), 3: ()}),
+    "counterweight": (COUNTERWEIGHT, {1: (), 2: (1, 3), 3: (1, 2)}),
+}
 
 
 def test_single_column_each_box_depends_on_all_below() -> None:
@@ -60,10 +80,7 @@ def test_a_bridge_depends_on_both_stacks() -> None:
 
 
 def test_a_box_across_a_gap_depends_on_both_boxes_below() -> None:
-    two_up = Scene(
-        boxes=(cube(1, 0.2, 0.0), cube(2, 0.5, 0.0), cube(3, 0.8, 0.0), cube(4, 0.35, 0.2))
-    )
-    assert deps(two_up) == {1: (), 2: (), 3: (), 4: (1, 2)}
+    assert deps(TWO_UP) == {1: (), 2: (), 3: (), 4: (1, 2)}
 
 
 def test_a_pyramid_top_depends_on_the_row_below_and_the_row_couples_the_pyramid() -> None:
@@ -84,7 +101,7 @@ def test_side_by_side_boxes_are_independent() -> None:
     assert deps(SIDE_BY_SIDE) == {1: (), 2: (), 3: ()}
 
 
-def test_a_leaning_box_depends_on_what_it_leans_on() -> None:
+def leaning_world() -> ShelfWorld:
     world = ShelfWorld(Scene().shelf)
     world.add_box(cube(1, 0.5, 0.0))
     tall = Box(id=2, size=(0.06, 0.2, 0.40), position=(0.35, 0.1, 0.2))
@@ -96,10 +113,80 @@ def test_a_leaning_box_depends_on_what_it_leans_on() -> None:
     cz = hz * math.cos(theta) + hx * math.sin(theta) + 0.001
     quat = pybullet.getQuaternionFromEuler((0, theta, 0))
     world.client.resetBasePositionAndOrientation(world.body_of(2), (cx, 0.1, cz), quat)
-    with Twin.from_world(world) as twin:
+    return world
+
+
+def test_a_leaning_box_depends_on_what_it_leans_on() -> None:
+    with Twin.from_world(leaning_world()) as twin:
         assert twin.world.pose(2).tilt_deg > 5  # it still leans after settling
         d = brg_of_twin(twin, BrgConfig()).dependencies
     assert d == {1: (), 2: (1,)}
+
+
+def test_static_mode_takes_a_leaning_box_to_fall_with_what_it_leans_on() -> None:
+    with Twin.from_world(leaning_world()) as twin:
+        result = brg_of_twin(twin, BrgConfig(mode="static"))
+    assert result.dependencies == {1: (), 2: (1,)}
+    assert result.simulations == 0
+
+
+def test_hybrid_mode_simulates_the_removal_next_to_a_leaning_box() -> None:
+    with Twin.from_world(leaning_world()) as twin:
+        result = brg_of_twin(twin, BrgConfig(mode="hybrid"))
+    assert result.dependencies == {1: (), 2: (1,)}
+    assert set(result.simulated) == {1}  # box 2's own removal is left to the statics
+    assert result.simulations == 1
+
+
+@pytest.mark.parametrize("name", sorted(NAIVE_ANSWERS))
+def test_static_mode_gives_the_naive_answer_on_hand_built_scenes(name: str) -> None:
+    scene, naive = NAIVE_ANSWERS[name]
+    result = compute_brg(scene, BrgConfig(mode="static"))
+    assert result.dependencies == naive
+    assert result.simulations == 0
+
+
+@pytest.mark.parametrize("name", sorted(NAIVE_ANSWERS))
+def test_hybrid_mode_gives_the_naive_answer_on_hand_built_scenes(name: str) -> None:
+    scene, naive = NAIVE_ANSWERS[name]
+    assert deps(scene, "hybrid") == naive
+
+
+def test_the_counterweight_scene_is_what_the_naive_mode_says() -> None:
+    scene, answer = NAIVE_ANSWERS["counterweight"]
+    assert deps(scene, "naive") == answer
+
+
+def test_static_mode_reports_how_far_inside_its_support_each_box_stands() -> None:
+    result = compute_brg(COUNTERWEIGHT, BrgConfig(mode="static"))
+    assert result.margins_mm[1] > 0
+    assert 0 < result.margins_mm[2] < 40  # the lever stands on the weight's account
+    assert result.friction_use == {1: 0.0, 2: 0.0, 3: 0.0}
+
+
+def test_robust_static_mode_gives_edge_probabilities_from_many_samples() -> None:
+    result = compute_brg(BRIDGE, BrgConfig(mode="robust-static", robust_static_samples=16))
+    assert result.probabilities[(1, 3)] == 1.0
+    assert result.probabilities[(2, 3)] == 1.0
+    assert result.dependencies == {1: (), 2: (), 3: (1, 2)}
+    assert result.simulations == 0
+
+
+def test_static_mode_refuses_a_scene_that_falls_by_itself() -> None:
+    tipping = Scene(
+        boxes=(cube(1, 0.3, 0.0), Box(id=2, size=(0.2, 0.2, 0.2), position=(0.46, 0.1, 0.3)))
+    )
+    with pytest.raises(UnstableSceneError, match="box 2 cannot be balanced"):
+        compute_brg(tipping, BrgConfig(mode="static"))
+
+
+def test_a_bad_static_setting_names_the_field() -> None:
+    with pytest.raises(ValueError, match=r"BrgConfig\.hybrid_margin_m"):
+        BrgConfig(hybrid_margin_m=0.0)
+    with pytest.raises(ValueError, match="robust_static_samples"):
+        BrgConfig(robust_static_samples=0)
+    with pytest.raises(ValueError, match="mode 'statics' is not one of"):
+        BrgConfig(mode="statics")
 
 
 @pytest.mark.parametrize(
