@@ -18,11 +18,12 @@ Model (docs/planning.md, "The static model"):
 - **Equilibrium.** Per box, six rows: the contact forces balance its weight and
   their moments about its centre of mass cancel. A linear program (HiGHS) with a
   slack per row finds the forces; a box left with slack cannot be balanced.
-- **Iteration.** Boxes that cannot be balanced fall: they are dropped and the rest
-  solved again, until everything left stands; then fallen boxes that could stand on
-  what is left are put back (the slack can land on the wrong box of an unbalanced
-  pair). A vertical load path (every box's centre and every patch it carries lie in
-  its support polygon) proves a group stands without a program.
+- **Iteration.** When a group cannot be balanced, the program's Farkas alternative
+  (virtual displacements that open or slide every contact and let the boxes down)
+  names the boxes that move: they fall, and so do the boxes left with nothing under
+  or beside them; the rest is checked again, until everything left stands. A
+  vertical load path (each box's load splits onto the patches under it) or a
+  friction-free program proves most groups stand without the full program.
 
 Boxes tilted by more than ``tilt_deg`` (a box leaning on another) are not modelled:
 they are reported so that a caller can hand them to the simulation.
@@ -176,7 +177,7 @@ def _offset(poly: Polygon, shrink_m: float) -> Polygon:
     return out
 
 
-def inside_distance_m(p: tuple[float, float], poly: Polygon) -> float:
+def inside_distance_m(p: tuple[float, float], poly: Polygon | FloatArray) -> float:
     """Signed distance from ``p`` to the edge of a CCW convex polygon (> 0 inside)."""
     if len(poly) < 3:
         return -math.inf
@@ -324,9 +325,11 @@ class StaticModel:
         self._link_tilted()
         #: Box id -> the stack and board patches under it.
         self.below: dict[int, list[Contact]] = {i: [] for i in self.bodies}
+        self._xy: dict[int, FloatArray] = {}  # id(contact) -> its vertices in x, y
         for c in self.contacts:
             if c.kind in ("stack", "board"):
                 self.below[c.b].append(c)
+                self._xy[id(c)] = np.ascontiguousarray(c.vertices_m[:, :2])
         self.side_contacts = [c for c in self.contacts if c.kind in ("side", "panel")]
         self._build_generators()
         self.lp_solves = 0
@@ -403,16 +406,15 @@ class StaticModel:
 
     def _wrenches(self, ids: IntArray, force: FloatArray, point: FloatArray) -> FloatArray:
         """Force and moment about the box's centre, in units of its weight (and size)."""
-        out = np.zeros((len(ids), 6))
-        for i in np.unique(ids):
-            if i == SHELF:
-                continue
-            body = self.bodies[int(i)]
-            m = ids == i
-            w = self.weight_n[int(i)]
-            arm = float(np.linalg.norm(body.size_m)) / 2
-            out[m, :3] = force[m] / w
-            out[m, 3:] = np.cross(point[m] - np.asarray(body.centre_m), force[m]) / (w * arm)
+        known = sorted(self.bodies)
+        centre = np.array([(0.0, 0.0, 0.0), *(self.bodies[i].centre_m for i in known)])
+        scale = np.array([1.0, *(self.weight_n[i] for i in known)])
+        arm = np.array([1.0, *(float(np.linalg.norm(self.bodies[i].size_m)) / 2 for i in known)])
+        row = np.searchsorted(np.array([SHELF, *known]), ids)
+        out = np.empty((len(ids), 6))
+        out[:, :3] = force / scale[row, None]
+        out[:, 3:] = np.cross(point - centre[row], force) / (scale[row] * arm[row])[:, None]
+        out[ids == SHELF] = 0.0
         return out
 
     # --- what stands -------------------------------------------------------------
@@ -447,12 +449,15 @@ class StaticModel:
             g = groups.pop()
             if self._stands_by_load_path(g) or self._stands_vertically(g):
                 continue
-            slack = self._slack(g)
-            bad = {i for i, s in slack.items() if s > self.config.slack_tol}
-            if bad:
-                fell |= bad
-                groups += self.components(g - bad)
-        return self._put_back(ids, fell)
+            moving = self._mechanism(g)
+            if moving:
+                moving = moving - self._carried_along(g, moving) or moving
+                fell |= moving
+                left = g - moving
+                gone = self._unsupported(left)
+                fell |= gone
+                groups += self.components(left - gone)
+        return fell
 
     def _unsupported(self, ids: set[int]) -> set[int]:
         """Boxes with nothing under or beside them, and the ones left so once those go."""
@@ -464,24 +469,58 @@ class StaticModel:
                 return fell
             fell |= new
 
-    def _put_back(self, ids: set[int], fell: set[int]) -> set[int]:
-        """Return fallen boxes, lowest first, that stand on what is left."""
-        changed = True
-        while changed and fell:
-            changed = False
-            left = ids - fell
-            for f in sorted(fell, key=lambda i: (self.bodies[i].centre_m[2], i)):
-                if not self._has_support_in(f, left):
-                    continue
-                trial = left | {f}
-                group = next(g for g in self.components(trial) if f in g)
-                if self._stands_by_load_path(group) or max(self._slack(group).values()) <= (
-                    self.config.slack_tol
-                ):
-                    fell.discard(f)
-                    changed = True
-                    break
-        return fell
+    def _carried_along(self, group: set[int], moving: set[int]) -> set[int]:
+        """Boxes of a mechanism that only moved to make room, and stand without the rest.
+
+        Friction in the program's alternative is associated: a box that slides must
+        also move away from the face it slides on, so a box falling between two
+        neighbours pushes one of them aside. A moving box on which no moving box rests
+        is kept if it stands once the others are gone (a beam that tips is not kept:
+        what it carries moves with it).
+        """
+        kept: set[int] = set()
+        for i in sorted(moving, key=lambda j: (self.bodies[j].centre_m[2], j)):
+            if any(c.a == i and c.kind == "stack" and c.b in moving for c in self.contacts):
+                continue
+            trial = (group - moving) | kept | {i}
+            mine = next(g for g in self.components(trial) if i in g)
+            if self._stands(mine):
+                kept.add(i)
+        return kept
+
+    def _stands(self, group: set[int]) -> bool:
+        return (
+            self._stands_by_load_path(group)
+            or self._stands_vertically(group)
+            or not self._mechanism(group)
+        )
+
+    def _mechanism(self, group: set[int]) -> set[int]:
+        """The boxes of a group that can move while gravity does work (none: it stands).
+
+        The Farkas alternative of the force program: no contact forces balance the
+        group exactly when virtual displacements exist (one per box, each component
+        within +-1) that open or slide every contact within its friction pyramid
+        (A^T y >= 0) and let the boxes down (b^T y < 0). The boxes that move in the
+        one found fall together: a beam that tips takes what rests on it, whereas a
+        slack on each row (tried first) could remove the weights on a balanced beam
+        instead of tipping the beam.
+        """
+        ids = sorted(group)
+        cols = self._columns(ids)
+        r, c_, data = self._matrix(ids, cols, self.wrench_b[cols], self.wrench_a[cols])
+        n_rows = 6 * len(ids)
+        # A^T y >= 0  as  -A^T y <= 0 (columns of A become rows).
+        a_ub = sparse.csc_array((-data, (c_, r)), shape=(len(cols), n_rows))
+        b = np.tile(np.array([0.0, 0.0, 1.0, 0.0, 0.0, 0.0]), len(ids))
+        self.lp_solves += 1
+        res = linprog(b, A_ub=a_ub, b_ub=np.zeros(len(cols)), bounds=(-1.0, 1.0), method="highs")
+        if res.status != 0:  # bounded and y = 0 is feasible: a solver failure
+            raise RuntimeError(f"static LP failed on boxes {ids}: {res.message}")
+        if res.fun > -self.config.slack_tol:
+            return set()
+        y = np.abs(res.x.reshape(len(ids), 6)).max(axis=1)
+        return {i for i, v in zip(ids, y, strict=True) if v > self.config.slack_tol}
 
     def _has_support_in(self, box_id: int, left: set[int]) -> bool:
         """Something under it, or a face beside it, is still there (a board, a panel)."""
@@ -515,7 +554,7 @@ class StaticModel:
             r = (float(pts[:, 0] @ pts[:, 2]) / w, float(pts[:, 1] @ pts[:, 2]) / w)
             out[i] = r
             under = [c for c in self.below[i] if c.a == SHELF or c.a in group]
-            forces = _split(r, [c.vertices_m[:, :2] for c in under])
+            forces = _split(r, [self._xy[id(c)] for c in under])
             if forces is None:
                 return None
             for c, (x, y, f) in zip(under, forces, strict=True):
@@ -710,6 +749,9 @@ def _split(
     """
     if not patches:
         return None
+    if len(patches) == 1:  # all of it on the one patch, where the load is
+        inside = inside_distance_m(r, patches[0]) >= -_EPS_M
+        return [(r[0], r[1], 1.0)] if inside else None
     target = np.array([r[0], r[1], 1.0])
     cents = np.array([p.mean(axis=0) for p in patches])
     w, res = nnls(np.vstack([cents.T, np.ones(len(cents))]), target)

@@ -59,6 +59,16 @@ COUNTERWEIGHT = Scene(
         Box(id=3, size=(0.16, 0.2, 0.30), position=(0.34, 0.1, 0.39)),
     )
 )
+# Box 2 is a beam balanced on box 1 by the equal boxes 3 and 4 at its ends: take
+# either load away and the beam tips, taking the other load with it.
+SEESAW = Scene(
+    boxes=(
+        cube(1, 0.5, 0.0),
+        Box(id=2, size=(0.6, 0.2, 0.05), position=(0.5, 0.1, 0.225)),
+        cube(3, 0.25, 0.25),
+        cube(4, 0.75, 0.25),
+    )
+)
 #: What the naive mode (the paper's simulation) answers on each hand-built scene.
 NAIVE_ANSWERS = {
     "column": (SINGLE_COLUMN, {1: (), 2: (1,), 3: (1, 2)}),
@@ -68,6 +78,7 @@ NAIVE_ANSWERS = {
     "overhang": (OVERHANG, {1: (), 2: (), 3: (1,)}),
     "side_by_side": (SIDE_BY_SIDE, {1: (), 2: (), 3: ()}),
     "counterweight": (COUNTERWEIGHT, {1: (), 2: (1, 3), 3: (1, 2)}),
+    "seesaw": (SEESAW, {1: (), 2: (1, 3, 4), 3: (1, 2, 4), 4: (1, 2, 3)}),
 }
 
 
@@ -152,8 +163,9 @@ def test_hybrid_mode_gives_the_naive_answer_on_hand_built_scenes(name: str) -> N
     assert deps(scene, "hybrid") == naive
 
 
-def test_the_counterweight_scene_is_what_the_naive_mode_says() -> None:
-    scene, answer = NAIVE_ANSWERS["counterweight"]
+@pytest.mark.parametrize("name", ["counterweight", "seesaw"])
+def test_the_new_hand_built_scenes_are_what_the_naive_mode_says(name: str) -> None:
+    scene, answer = NAIVE_ANSWERS[name]
     assert deps(scene, "naive") == answer
 
 

@@ -158,6 +158,21 @@ def test_a_top_box_can_be_the_counterweight_of_the_box_under_it() -> None:
     assert m.stability()[2].margin_mm > 0  # with the weight on it, inside its support
 
 
+def test_a_beam_that_tips_takes_what_it_carries_not_just_the_weights() -> None:
+    # Removing box 4 unbalances the beam 2: the boxes that move are the beam and box
+    # 3 on it (dropping box 3's weight alone would also "balance" what is left).
+    beam = Box(id=2, size=(0.6, 0.2, 0.05), position=(0.5, 0.1, 0.225))
+    m = model(cube(1, 0.5, 0.0), beam, cube(3, 0.25, 0.25), cube(4, 0.75, 0.25))
+    assert m.removal(4) == {2, 3}
+    assert m.removal(3) == {2, 4}
+
+
+def test_a_falling_box_does_not_take_the_neighbour_it_slides_along() -> None:
+    m = hanging(2.0)
+    assert m.removal(3) == {2}  # box 1, which it slides along, stays
+    assert hanging(0.3).unbalanced == {2}
+
+
 def hanging(friction: float) -> StaticModel:
     """Box 2 hangs 5 cm above the board, pressed between boxes 1 and 3 (1 mm gaps)."""
     middle = Box(id=2, size=(0.2, 0.2, 0.2), position=(0.4, 0.1, 0.15))
