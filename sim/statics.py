@@ -16,8 +16,7 @@ Model (docs/planning.md, "The static model"):
 - **Forces.** At every vertex of a patch a force inside a friction pyramid (four
   edges, inside Coulomb's cone: cautious) of friction ``mu``; only compression.
 - **Equilibrium.** Per box, six rows: the contact forces balance its weight and
-  their moments about its centre of mass cancel. A linear program (HiGHS) with a
-  slack per row finds the forces; a box left with slack cannot be balanced.
+  their moments about its centre of mass cancel (a linear program, HiGHS).
 - **Iteration.** When a group cannot be balanced, the program's Farkas alternative
   (virtual displacements that open or slide every contact and let the boxes down)
   names the boxes that move: they fall, and so do the boxes left with nothing under

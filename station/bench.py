@@ -34,6 +34,7 @@ def bench_plan(
     first_seed: int = 0,
     stacks: int | None = None,
     optimal_time_limit_s: float = 30.0,
+    schedule: bool = True,
     progress: bool = True,
 ) -> dict[str, Any]:
     """BRG seconds and edges of each mode against naive, and the four makespans per stack.
@@ -42,7 +43,8 @@ def bench_plan(
     consecutive seeds from ``first_seed``, seed s having ``sizes[s % len(sizes)]`` boxes.
     Each mode's edges are compared with the reference (naive if run, else fast) and
     the reference's edges classified (:func:`classify_edges`). The schedule is planned
-    on the fast mode's graph (or the first mode's). With ``optimal_time_limit_s`` > 0
+    on the fast mode's graph (or the first mode's), unless ``schedule`` is False.
+    With ``optimal_time_limit_s`` > 0
     each stack's schedule is also compared with the best one the rules allow
     (:mod:`plan.optimal`).
     """
@@ -56,11 +58,14 @@ def bench_plan(
         jobs = [(n, first_seed + s) for n in sizes for s in range(seeds)]
     rows = []
     for n, seed in tqdm(jobs, desc="bench plan", disable=not progress or None):
-        rows.append(_plan_row(n, seed, run, optimal_time_limit_s))
+        rows.append(_plan_row(n, seed, run, optimal_time_limit_s if schedule else None))
     return {"modes": run, "stacks": rows, "summary": _summary(rows, run)}
 
 
-def _plan_row(n: int, seed: int, run: list[str], optimal_time_limit_s: float) -> dict[str, Any]:
+def _plan_row(
+    n: int, seed: int, run: list[str], optimal_time_limit_s: float | None
+) -> dict[str, Any]:
+    """One stack: every mode's graph; the schedule unless ``optimal_time_limit_s`` is None."""
     scene = generate_scene(seed, n)
     cfg = PlanConfig()
     plan_mode = "fast" if "fast" in run else run[0]
@@ -95,7 +100,7 @@ def _plan_row(n: int, seed: int, run: list[str], optimal_time_limit_s: float) ->
         row["identical_edges"] = slow.edges() == fast.edges()
         row["edges_only_naive"] = sorted(slow.edges() - fast.edges())
         row["edges_only_fast"] = sorted(fast.edges() - slow.edges())
-    if brg is not None:
+    if brg is not None and optimal_time_limit_s is not None:
         row.update(_plan_columns(scene, cfg, brg, optimal_time_limit_s))
     return row
 

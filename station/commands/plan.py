@@ -46,6 +46,9 @@ def register(sub: SubParsers) -> None:
     )
     bp.add_argument("--no-naive", action="store_true", help="skip the (slow) naive BRG")
     bp.add_argument(
+        "--no-schedule", action="store_true", help="compare the graphs only (no schedules)"
+    )
+    bp.add_argument(
         "--optimal-time-limit",
         type=float,
         default=30.0,
@@ -122,6 +125,7 @@ def run_bench_plan(args: argparse.Namespace) -> dict[str, Any]:
         first_seed=args.first_seed,
         stacks=args.stacks,
         optimal_time_limit_s=args.optimal_time_limit,
+        schedule=not args.no_schedule,
         progress=True,
     )
     if not args.json:
