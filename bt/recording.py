@@ -10,6 +10,7 @@ stream captured.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Any
 
 import py_trees
@@ -17,6 +18,7 @@ import py_trees
 from bt.cell import Cell
 from bt.runner import TickInfo
 from core.frames import Frame
+from hal.errors import HalError
 from hal.types import OperatorState
 from logbook import topics
 from logbook.live import LiveView
@@ -111,12 +113,7 @@ class ShiftLog:
             return
         for ticks in self.ticks:
             ticks.record(tree, t_s=info.t_s, duration_ms=info.duration_ms)
-        rig = self.cell.rig
-        states = [
-            (topics.ARM_STATE, dict(topics.arm_state_payload(rig.arm.state())), None),
-            (topics.SUCTION, dict(topics.suction_payload(rig.suction.state())), None),
-            ("/hal/operator", operator_payload(rig.operator.state()), SCHEMAS["/hal/operator"]),
-        ]
+        states = self._device_states()
         for sink in self.sinks:
             for topic, payload in events:
                 if topic == "scene":
@@ -126,6 +123,28 @@ class ShiftLog:
                     sink.write(topic, payload, t, schema=SCHEMAS.get(topic))
             for topic, payload, schema in states:
                 sink.write(topic, payload, info.t_s, schema=schema)
+
+    def _device_states(self) -> list[tuple[str, dict[str, Any], Any]]:
+        """The devices' states for the log; a device whose state cannot be read (a real
+        arm's lost link) is left out of this tick: the tree's guard handles the fault,
+        and the log goes on."""
+        rig = self.cell.rig
+        reads: list[tuple[str, Callable[[], dict[str, Any]], Any]] = [
+            (topics.ARM_STATE, lambda: dict(topics.arm_state_payload(rig.arm.state())), None),
+            (topics.SUCTION, lambda: dict(topics.suction_payload(rig.suction.state())), None),
+            (
+                "/hal/operator",
+                lambda: operator_payload(rig.operator.state()),
+                SCHEMAS["/hal/operator"],
+            ),
+        ]
+        out = []
+        for topic, read, schema in reads:
+            try:
+                out.append((topic, read(), schema))
+            except HalError:
+                continue
+        return out
 
     def _frame(self, frame: Frame) -> None:
         info = camera_info_payload(frame)

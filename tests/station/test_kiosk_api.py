@@ -328,20 +328,23 @@ def test_the_example_config_loads() -> None:
 
 
 class _LinkDropsStation(LiveStation):
-    """A station whose (simulated) arm loses its link after a few hundred calls."""
+    """A station whose (simulated) arm loses its link after 40 calls."""
 
     def _rig_config(self) -> RigConfig:
         rig = super()._rig_config()
-        faults = {"comms_lost_after_calls": 300}
+        faults = {"comms_lost_after_calls": 40}
         return replace(rig, arm=replace(rig.arm, settings={**rig.arm.settings, "faults": faults}))
 
 
-def test_an_unreadable_arm_is_shown_as_unknown_not_as_still(tmp_path: Path) -> None:
+def test_a_lost_arm_link_keeps_the_cell_running_and_shows_the_arm_as_unknown(tmp_path: Path) -> None:
     config = kiosk_config(tmp_path)
     station = _LinkDropsStation(config)
     station.start()
     try:
-        until(lambda: station.snapshot().arm_moving is None, 60.0, "the arm's link to drop")
+        until(lambda: station.snapshot().arm_moving is None, 120.0, "the arm's link to drop")
+        snap = station.snapshot()
+        assert snap.running, "a lost arm link ended the cell (and its log)"
+        assert any("CommsLost" in h["message"] for h in snap.hazards)
         with TestClient(guarded(create_app(config, station, KioskSpeech(config)), config)) as c:
             login(c)
             r = c.get("/api/state")
