@@ -336,7 +336,9 @@ class _LinkDropsStation(LiveStation):
         return replace(rig, arm=replace(rig.arm, settings={**rig.arm.settings, "faults": faults}))
 
 
-def test_a_lost_arm_link_keeps_the_cell_running_and_shows_the_arm_as_unknown(tmp_path: Path) -> None:
+def test_a_lost_arm_link_keeps_the_cell_running_and_shows_the_arm_as_unknown(
+    tmp_path: Path,
+) -> None:
     config = kiosk_config(tmp_path)
     station = _LinkDropsStation(config)
     station.start()
