@@ -298,7 +298,9 @@ def test_the_lens_distortion_goes_through_the_stream_profile(
         sim_frames[0].intrinsics, model=model, coeffs=(0.04, -0.01, 0.0012, -0.0008, 0.002)
     )
     path = tmp_path / f"{model}.db3"
-    record_frames(path, [replace(f, intrinsics=lens) for f in sim_frames[:1]])
+    # Three frames, not one: a one-frame recording's playback can report "stopped"
+    # before the pipeline hands its frame over on a loaded machine (seen in make test).
+    record_frames(path, [replace(f, intrinsics=lens) for f in sim_frames])
     with _camera(path) as cam:
         got = cam.read().intrinsics
     assert got.model == model
