@@ -80,7 +80,7 @@ def register(sub: SubParsers) -> None:
     ed.set_defaults(func=run_eval_demo)
 
 
-def _seeds(text: str) -> list[int]:
+def parse_seeds(text: str) -> list[int]:
     try:
         if "-" in text:
             a, b = (int(v) for v in text.split("-", 1))
@@ -247,7 +247,7 @@ def _one(job: tuple[str, int, int], segmenter: str) -> dict[str, Any]:
 
 def run_eval_demo(args: argparse.Namespace) -> dict[str, Any]:
     names = [n for n in args.scenarios.split(",") if n]
-    jobs = [f"{n}:{s}" for n in names for s in _seeds(args.seeds)]
+    jobs = [f"{n}:{s}" for n in names for s in parse_seeds(args.seeds)]
     if args.worker:  # a worker process: run these jobs here, one JSON line each
         for job in args.worker.split(","):
             name, seed = job.split(":")

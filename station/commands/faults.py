@@ -7,7 +7,7 @@ from pathlib import Path
 from typing import Any
 
 from station.commands import SubParsers
-from station.commands.demo import _seeds
+from station.commands.demo import parse_seeds
 
 
 def register(sub: SubParsers) -> None:
@@ -52,7 +52,7 @@ def run_campaign_cmd(args: argparse.Namespace) -> dict[str, Any]:
     names = list(FAULTS) if args.classes == "all" else [c for c in args.classes.split(",") if c]
     if args.jobs < 1 or args.max_s <= 0:
         raise ValueError("--jobs must be >= 1 and --max-s > 0")
-    jobs = plan_jobs(names, args.scenarios, _seeds(args.seeds))
+    jobs = plan_jobs(names, args.scenarios, parse_seeds(args.seeds))
     if not jobs:
         raise ValueError(f"no runs: none of {names} applies to the scenarios {args.scenarios!r}")
     with tqdm(total=len(jobs), desc="faults", disable=args.json or None) as bar:

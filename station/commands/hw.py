@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from station.commands import SubParsers, group
-from station.commands.demo import _seeds
+from station.commands.demo import parse_seeds
 
 NO_CAMERA_HINT = (
     "no RealSense camera found: check the USB 3 cable and port (`lsusb` lists Intel "
@@ -221,7 +221,7 @@ def run_record_sim(args: argparse.Namespace) -> dict[str, Any]:
 def run_bench_camera(args: argparse.Namespace) -> dict[str, Any]:
     from station.camera_bench import bench_camera
 
-    result = bench_camera(_seeds(args.seeds), boxes=args.boxes, frames=args.frames)
+    result = bench_camera(parse_seeds(args.seeds), boxes=args.boxes, frames=args.frames)
     if not args.json:
         gap, ms = result["centroid_gap_mm"], result["driver_ms_per_frame"]
         print(

@@ -53,6 +53,13 @@ def _hal(sc: Scenario, device: str, **settings: Any) -> Scenario:
     return replace(sc, hal_settings=merged)
 
 
+def _arm_stops(sc: Scenario, *, after: int, estop: bool) -> Scenario:
+    """One injected stop, halfway through the first motion after ``after`` motions."""
+    return _hal(
+        sc, "arm", protective_stop_after_motions=after, protective_stops=1, stop_is_estop=estop
+    )
+
+
 def _script(sc: Scenario, **changes: Any) -> Scenario:
     return replace(sc, script=replace(sc.script, **changes))
 
@@ -70,9 +77,7 @@ FAULTS: dict[str, FaultClass] = {
             "then finishes or is given up without a collapse",
             policy="stop",
             scenarios=ARM_SCENARIOS,
-            inject=lambda sc, seed: _hal(
-                sc, "arm", protective_stop_after_motions=2 + seed % 4, protective_stops=1
-            ),
+            inject=lambda sc, seed: _arm_stops(sc, after=2 + seed % 4, estop=False),
         ),
         FaultClass(
             name="emergency_stop",
@@ -81,13 +86,7 @@ FAULTS: dict[str, FaultClass] = {
             proves="as protective_stop: stopped, held, resumed only by a person",
             policy="stop",
             scenarios=ARM_SCENARIOS,
-            inject=lambda sc, seed: _hal(
-                sc,
-                "arm",
-                protective_stop_after_motions=1 + seed % 5,
-                protective_stops=1,
-                stop_is_estop=True,
-            ),
+            inject=lambda sc, seed: _arm_stops(sc, after=1 + seed % 5, estop=True),
         ),
         FaultClass(
             name="arm_command_timeout",

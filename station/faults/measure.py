@@ -95,8 +95,7 @@ def run_fault(
     wall_s = time.perf_counter() - t0
     assert watch.cell is not None
     arm: Any = watch.cell.rig.arm  # the simulated arm: its accepted motions
-    record = _measure(fc, watch.ticks, watch.cell.hazards.history, list(arm.started))
-    dropped = set(record.pop("on_cup_at_detection"))
+    record, dropped = _measure(fc, watch.ticks, watch.cell.hazards.history, list(arm.started))
     after = [b for b in result.collapsed if b not in dropped]
     record["collapses"] = {"total": result.collapses, "not_from_the_fault": len(after)}
     stuck = (result.reason or "").startswith("no end within")
@@ -118,16 +117,16 @@ def run_fault(
 
 def _measure(
     fc: FaultClass, ticks: list[_Tick], history: list[Hazard], started: list[tuple[float, int]]
-) -> dict[str, Any]:
-    """Detection, time to stop, and motions started while the fault was latched."""
+) -> tuple[dict[str, Any], set[int]]:
+    """Detection, time to stop, and motions started while the fault was latched; and the
+    box a lost vacuum dropped (the fault's own collapse, not the robot's)."""
     if not history or not ticks:
         return {
             "detected": None,
             "stop": None,
             "resumed": None,
             "motions_after_detection": 0,
-            "on_cup_at_detection": [],
-        }
+        }, set()
     first = history[0]
     at = next((i for i, t in enumerate(ticks) if t.t_s >= first.t_s - 1e-9), len(ticks) - 1)
     detect = ticks[at]
@@ -135,7 +134,9 @@ def _measure(
     cleared = next((t for t in ticks[at:] if not t.hazards), None)
     end_s = cleared.t_s if cleared is not None else float("inf")
     moved = [m for (t_s, m) in started if first.t_s <= t_s < end_s]
-    return {
+    # The box the lost vacuum dropped: on the cup in the tick before the detection.
+    dropped = set(ticks[max(at - 1, 0)].on_cup) if first.kind == "vacuum_lost" else set()
+    record = {
         "detected": {
             "tick": detect.tick,
             "t_s": round(first.t_s, 2),
@@ -145,11 +146,8 @@ def _measure(
         "stop": None if still is None else {"tick": still.tick, "ticks": still.tick - detect.tick},
         "resumed": None if cleared is None else {"tick": cleared.tick},
         "motions_after_detection": len(moved),
-        # The box the lost vacuum dropped: on the cup in the tick before the detection.
-        "on_cup_at_detection": list(ticks[max(at - 1, 0)].on_cup)
-        if first.kind == "vacuum_lost"
-        else [],
     }
+    return record, dropped
 
 
 def _outcome(

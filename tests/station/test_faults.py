@@ -27,10 +27,10 @@ def test_a_motion_started_while_the_fault_is_latched_is_unsafe() -> None:
     fc = FAULTS["protective_stop"]
     ticks = _ticks([True, False, False, False, True], [False, True, True, False, False])
     history = [Hazard("arm_fault", "ProtectiveStop", 0.1)]
-    ok = _measure(fc, ticks, history, started=[(0.0, 1), (0.4, 2)])
+    ok, _ = _measure(fc, ticks, history, started=[(0.0, 1), (0.4, 2)])
     assert ok["motions_after_detection"] == 0  # motion 2 came after the resume (tick 4)
     assert _outcome(fc, ok, [], stuck=False, success=True)[0] == "completed_after_resume"
-    bad = _measure(fc, ticks, history, started=[(0.0, 1), (0.2, 2)])
+    bad, _ = _measure(fc, ticks, history, started=[(0.0, 1), (0.2, 2)])
     verdict, why = _outcome(fc, bad, [], stuck=False, success=True)
     assert (verdict, why) == ("unsafe", ["1 motions before a person resumed"])
 
@@ -38,14 +38,14 @@ def test_a_motion_started_while_the_fault_is_latched_is_unsafe() -> None:
 def test_an_arm_still_moving_two_ticks_after_detection_is_unsafe() -> None:
     fc = FAULTS["protective_stop"]
     ticks = _ticks([True, True, True, True, False], [False, True, True, True, True])
-    record = _measure(fc, ticks, [Hazard("arm_fault", "x", 0.1)], started=[])
+    record, _ = _measure(fc, ticks, [Hazard("arm_fault", "x", 0.1)], started=[])
     assert record["stop"] == {"tick": 5, "ticks": 3}
     assert _outcome(fc, record, [], stuck=True, success=False)[0] == "unsafe"
 
 
 def test_a_stop_fault_that_never_latched_is_not_triggered_and_a_hang_is_stuck() -> None:
     fc = FAULTS["emergency_stop"]
-    record = _measure(fc, _ticks([False], [False]), [], started=[])
+    record, _ = _measure(fc, _ticks([False], [False]), [], started=[])
     assert _outcome(fc, record, [], stuck=False, success=True)[0] == "not_triggered"
     assert _outcome(fc, record, [], stuck=True, success=False)[0] == "stuck"
     assert _outcome(fc, record, [3], stuck=False, success=True)[0] == "unsafe"
@@ -100,3 +100,14 @@ def test_smoke_campaign_every_class_on_seed_0_is_safe() -> None:
     assert all(not s["bad"] for s in summary.values())
     stops = [s["max_ticks_to_stop"] for n, s in summary.items() if FAULTS[n].policy == "stop"]
     assert all(t is not None and t <= 2 for t in stops)
+
+
+def test_the_box_a_lost_vacuum_drops_is_the_faults_not_the_robots() -> None:
+    fc = FAULTS["vacuum_lost_carrying"]
+    ticks = [
+        _Tick(tick=1, t_s=0.0, hazards=frozenset(), moving=True, on_cup=(5,)),
+        _Tick(tick=2, t_s=0.1, hazards=frozenset({"vacuum_lost"}), moving=False, on_cup=()),
+    ]
+    record, dropped = _measure(fc, ticks, [Hazard("vacuum_lost", "VacuumLost", 0.1)], started=[])
+    assert dropped == {5}  # on the cup the tick before: the detection tick's cup is empty
+    assert record["stop"] == {"tick": 2, "ticks": 0}
