@@ -132,12 +132,17 @@ def test_a_station_on_the_real_backend_stops_the_emulated_controller() -> None:
 
 
 def _hold_the_gil(seconds: float) -> None:
-    """One C call that keeps the GIL (``sum`` over a range never lets another thread
-    run): the station's process stalled, as a model load or a big render stalls it."""
-    t0 = time.perf_counter()
-    sum(range(1_000_000))
-    n = int(1_000_000 * seconds / max(time.perf_counter() - t0, 1e-4))
-    sum(range(n))
+    """Keep the GIL for ``seconds``: the station's process stalled, as a model load or a
+    big render stalls it. A switch interval longer than the stall means no other thread
+    of this process asks for the GIL before the loop ends, however loaded the machine."""
+    before = sys.getswitchinterval()
+    sys.setswitchinterval(10 * seconds)
+    try:
+        t0 = time.perf_counter()
+        while time.perf_counter() - t0 < seconds:
+            pass
+    finally:
+        sys.setswitchinterval(before)
 
 
 def test_a_stalled_station_process_is_not_taken_for_a_stuck_link_process(
