@@ -283,19 +283,26 @@ class RealSenseCamera(RGBDCamera):
         rs_cfg.enable_stream(rs.stream.color, cfg.width, cfg.height, rs.format.rgb8, cfg.fps)
         pipe = rs.pipeline()
         try:
+            if cfg.file:
+                self._set_pace(rs, rs_cfg, pipe)
             profile = pipe.start(rs_cfg)
         except RuntimeError as e:
             raise DeviceError(f"camera: cannot start {self._what()}: {e}{_hint(cfg)}") from e
         self._pipe = pipe
         device = profile.get_device()
         self._device = device
-        if cfg.file:
-            playback = device.as_playback()
-            playback.set_real_time(cfg.real_time)
         self.device_info = _device_info(rs, device)
         self._align = rs.align(rs.stream.color)
         colour = profile.get_stream(rs.stream.color).as_video_stream_profile()
         self._intrinsics = rotate_intrinsics(_intrinsics(colour.get_intrinsics()), self._turns)
+
+    def _set_pace(self, rs: Any, rs_cfg: Any, pipe: Any) -> None:
+        """Set the recording's pace before it starts playing: ``start`` plays the
+        device that ``resolve`` made. Set after ``start``, the first frames play in
+        real time, and the pipeline keeps only the newest frameset of those its reader
+        was too slow for (a 50 ms pause there lost the first two of three frames)."""
+        playback = rs_cfg.resolve(rs.pipeline_wrapper(pipe)).get_device().as_playback()
+        playback.set_real_time(self.config.real_time)
 
     def _close_pipe(self) -> None:
         """Stop the pipeline and drop its align now, not at some later garbage

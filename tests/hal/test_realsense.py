@@ -77,6 +77,40 @@ def test_played_back_frames_are_the_simulated_ones(
     assert all(b.t_s > a.t_s for a, b in itertools.pairwise(got))
 
 
+class _SlowStart:
+    """pyrealsense2 with a pipeline whose ``start`` returns late, as on a loaded
+    machine: the recording is already playing while the driver sets it up."""
+
+    def __init__(self, rs: Any, delay_s: float) -> None:
+        self._rs, self._delay_s = rs, delay_s
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self._rs, name)
+
+    def pipeline(self) -> Any:
+        rs, delay_s = self._rs, self._delay_s
+
+        class Pipeline(rs.pipeline):  # type: ignore[misc,name-defined]
+            def start(self, *args: Any) -> Any:
+                profile = super().start(*args)
+                time.sleep(delay_s)  # a stall, not a wait for an event
+                return profile
+
+        return Pipeline()
+
+
+def test_a_slow_start_loses_none_of_the_recording(
+    recording: Path, sim_frames: list[Frame], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import hal.realsense.camera as driver
+
+    rs = driver.import_rs()
+    monkeypatch.setattr(driver, "import_rs", lambda: _SlowStart(rs, 0.2))
+    with _camera(recording) as cam:
+        got = [cam.read().device_t_ms for _ in sim_frames]
+    assert got == pytest.approx([1000 / 30, 2000 / 30, 3000 / 30])
+
+
 def test_gaps_in_the_device_frame_numbers_count_as_dropped(
     sim_frames: list[Frame], tmp_path: Path
 ) -> None:
