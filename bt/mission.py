@@ -7,6 +7,7 @@ perception or planning job, a skill) and only polls it in ``update()``.
 from __future__ import annotations
 
 import functools
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass, replace
 from typing import Any
@@ -42,6 +43,8 @@ class Goal:
     text: str
     #: The target as it was seen when the request was grounded (None: no target).
     seen_as: Box | None = None
+    #: The whole shelf as it was seen then: which boxes were already there, and where.
+    seen_in: Scene | None = None
 
 
 @dataclass(frozen=True)
@@ -235,7 +238,7 @@ class Perceive(CellBehaviour):
     FAILURE when no frame comes or perception fails.
     """
 
-    keys = ("scene", "scene_fresh", "point", "failure")
+    keys = ("scene", "scene_fresh", "point", "in_front", "failure")
     MAX_BLOCKED = 10
 
     def __init__(
@@ -273,6 +276,7 @@ class Perceive(CellBehaviour):
         publish_perception(self.cell, look)
         self.bb.scene, self.bb.scene_fresh = perception.scene, True
         self.bb.point = _point_of(pointing)
+        self.bb.in_front = perception.in_front
         return Status.SUCCESS
 
     def terminate(self, new_status: Status) -> None:
@@ -400,7 +404,7 @@ class Disambiguate(CellBehaviour):
     def _goal(self, kind: str, target: int | None, text: str) -> Status:
         scene: Scene | None = self.bb.scene
         seen_as = scene.box(target) if target is not None and scene is not None else None
-        goal = Goal(next(self.cell.task_ids), kind, target, text, seen_as)
+        goal = Goal(next(self.cell.task_ids), kind, target, text, seen_as, scene)
         self.bb.goal, self.bb.request = goal, None
         self.bb.scene_fresh = False  # plan on a new look, without the pointing arm
         if target is None:
@@ -454,11 +458,14 @@ def _plan_json(plan: ExecPlan, t_s: float, plan_id: int) -> tuple[dict[str, Any]
 class PlanTask(CellBehaviour):
     """Plan the goal on the newest scene in the planning process.
 
-    SUCCESS with ``plan`` (no steps when the target is already gone); FAILURE with
-    the reason when no collapse-free plan exists. Consumes ``scene_fresh``.
+    SUCCESS with ``plan`` (no steps when the target is gone: not where it was, no box
+    that looks like it elsewhere, nothing hanging out of the shelf). FAILURE with the
+    reason when no collapse-free plan exists, or when the target is not where it was
+    but may have fallen (a lookalike elsewhere, or ``in_front``): a task is never
+    reported done on a box still on the shelf. Consumes ``scene_fresh``.
     """
 
-    keys = ("goal", "scene", "scene_fresh", "plan", "roles", "replan", "failure")
+    keys = ("goal", "scene", "scene_fresh", "in_front", "plan", "roles", "replan", "failure")
 
     def initialise(self) -> None:
         goal, scene = self.bb.goal, self.bb.scene
@@ -467,6 +474,7 @@ class PlanTask(CellBehaviour):
             goal = self._relocate(goal, scene)
         self.empty = goal.target is not None and goal.target not in scene.ids()
         self.bb.scene_fresh = False
+        self.moved = _lookalikes_elsewhere(goal, scene) if self.empty else []
         if self.empty:
             return
         cfg = self.cell.config
@@ -506,6 +514,16 @@ class PlanTask(CellBehaviour):
         return goal
 
     def update(self) -> Status:
+        if self.moved:
+            box, like = self.bb.goal.target, ", ".join(map(str, self.moved))
+            self.cell.say("target_moved", box=box, like=like)
+            return self.fail(f"box {box} is not where it was; box {like} looks like it")
+        if self.empty and self.bb.in_front:
+            # Something box-like hangs out of the shelf (or is carried): the target may
+            # be that, so it is not known to be gone.
+            box = self.bb.goal.target
+            self.cell.say("target_loose", box=box)
+            return self.fail(f"box {box} is not where it was; a box hangs out of the shelf")
         if self.empty:
             self.bb.plan = ExecPlan(
                 kind=self.bb.goal.kind, target=self.bb.goal.target, steps=(), sequence=()
@@ -612,6 +630,40 @@ class Allocate(CellBehaviour):
             return self.fail(f"no answer within {self.cell.config.answer_timeout_s:.0f} s")
         self.feedback_message = "waiting for the person to accept"
         return Status.RUNNING
+
+
+#: How far a box may be from where it was seen and still be the box seen there, m.
+_SAME_PLACE_M = 0.05
+#: How much a lookalike's sorted sizes may differ from the target's (a fallen box is
+#: seen from another side, and a tilted one measured less well).
+_SIZE_TOLERANCE = 0.3
+
+
+def _lookalikes_elsewhere(goal: Goal, scene: Scene) -> list[int]:
+    """Boxes of the target's colour, label and size that were not on the shelf, where
+    they stand now, when the request was grounded: where the target may have gone
+    (dropped from the cup, knocked over, put back elsewhere). A target that vanished
+    with such a box on the shelf is not known to be gone.
+    """
+    was, before = goal.seen_as, goal.seen_in
+    if was is None or before is None:
+        return []
+    known = {b.id: b for b in before.boxes}
+
+    def unchanged(b: Box) -> bool:
+        old = known.get(b.id)
+        return old is not None and math.dist(old.position, b.position) <= _SAME_PLACE_M
+
+    return [b.id for b in scene.boxes if _looks_alike(b, was) and not unchanged(b)]
+
+
+def _looks_alike(a: Box, b: Box) -> bool:
+    if a.color != b.color or a.label != b.label:
+        return False
+    return all(
+        abs(x - y) <= _SIZE_TOLERANCE * max(x, y)
+        for x, y in zip(sorted(a.size), sorted(b.size), strict=True)
+    )
 
 
 def _yes_no(text: str) -> Intent | None:

@@ -47,6 +47,16 @@ PHRASES: dict[str, tuple[ActKind, str]] = {
     "put_away": (K.INSTRUCTION, "Please take box {box}, which you are holding, off the shelf now."),
     "done_clear": (K.REPORT, "The shelf is clear."),
     "done_gone": (K.REPORT, "Box {box} is no longer on the shelf."),
+    "target_moved": (
+        K.REPORT,
+        "Box {box} is not where it was, and box {like} looks like it; it may have fallen. "
+        "Please tell me again which box you want.",
+    ),
+    "target_loose": (
+        K.REPORT,
+        "Box {box} is not where it was, and I see a box hanging out of the shelf; it may "
+        "have fallen. Please check the shelf, then tell me again which box you want.",
+    ),
     "done_off": (K.REPORT, "Box {box} is off the shelf."),
     # stopping and resuming
     "stopped": (K.RESUME_PROMPT, "Stopped: {why}. Say resume when it is safe."),

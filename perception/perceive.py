@@ -134,6 +134,9 @@ class Perception:
     segmenter: str
     timings_ms: dict[str, float]
     points: np.ndarray = field(repr=False, compare=False)
+    #: Centres (shelf frame, m) of box faces seen in front of the shelf: a box carried,
+    #: or one hanging out of the shelf. They are not in the scene.
+    in_front: tuple[tuple[float, float, float], ...] = ()
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -152,6 +155,7 @@ class Perception:
             "issues": [str(i) for i in self.issues],
             "segmenter": self.segmenter,
             "arm_seen": self.arm is not None,
+            "in_front_m": [[round(v, 4) for v in c] for c in self.in_front],
             "timings_ms": {k: round(v, 1) for k, v in self.timings_ms.items()},
         }
 
@@ -226,7 +230,7 @@ class Perceiver:
             arm = self._depth_arm.detect_arm(frame, points)
         if arm is not None and robot_mask is not None:
             arm = _without_the_robot(arm, robot_mask)
-        measured = self._measure_faces(frame, points, lab, _mask_nms(box_dets, lab), arm)
+        measured, in_front = self._measure_faces(frame, points, lab, _mask_nms(box_dets, lab), arm)
         boxes = [_to_box(i + 1, m, shelf) for i, (m, _) in enumerate(measured)]
         order = _reading_order(boxes)
         ids = _stable_ids([boxes[i] for i in order], previous, cfg.match_radius_m)
@@ -272,6 +276,7 @@ class Perceiver:
             segmenter=getattr(self.segmenter, "name", type(self.segmenter).__name__),
             timings_ms={},
             points=points,
+            in_front=tuple(in_front),
         )
 
     def _measure_faces(
@@ -281,9 +286,10 @@ class Perceiver:
         lab: FloatArray,
         box_dets: list[Detection],
         arm: Detection | None,
-    ) -> list[tuple[FaceMeasurement, float]]:
-        """Each box detection's front face (with its score), without carried boxes and
-        duplicates, hidden top faces distrusted."""
+    ) -> tuple[list[tuple[FaceMeasurement, float]], list[tuple[float, float, float]]]:
+        """Each box detection's front face (with its score), without duplicates, hidden
+        top faces distrusted; and the centres of the faces seen in front of the shelf
+        (carried, or hanging out of it), which are not boxes on the shelf."""
         cfg = self.config
         masks = exclusive_masks([d.mask for d in box_dets], lab)
         claimed = np.zeros(frame.depth_m.shape, dtype=np.int32)
@@ -292,6 +298,7 @@ class Perceiver:
         if arm is not None:
             claimed += arm.mask.astype(np.int32) * 1000
         measured: list[tuple[FaceMeasurement, float]] = []
+        in_front: list[tuple[float, float, float]] = []
         for d, mk in zip(box_dets, masks, strict=True):
             m = measure_box(
                 frame,
@@ -307,11 +314,12 @@ class Perceiver:
             if m.width_m > cfg.shelf.width or m.height_m > cfg.shelf.height:
                 continue  # larger than the shelf: a person or the background, not a box
             if m.face_centre_m[1] < -cfg.max_overhang_m:
-                continue  # in front of the shelf: carried, not standing on it
+                in_front.append(m.face_centre_m)  # carried, or hanging out of the shelf
+                continue
             if any(_same_face(m, k) for k, _ in measured):
                 continue  # a duplicate detection of a box already measured
             measured.append((m, d.score))
-        return _distrust_hidden_faces(measured, cfg.shelf, cfg.features)
+        return _distrust_hidden_faces(measured, cfg.shelf, cfg.features), in_front
 
     def point(
         self, frame: Frame, perception: Perception, method: PointingMethod | None = None

@@ -100,6 +100,67 @@ def test_a_target_renumbered_between_looks_is_found_by_its_place(cell: Cell) -> 
     assert task._relocate(goal, gone).target == 10
 
 
+_YELLOW_3 = Box(id=3, size=(0.3, 0.25, 0.2), position=(0.82, 0.13, 0.1), color="yellow")
+
+
+def _vanished_target(
+    cell: Cell, now: Scene, in_front: tuple[tuple[float, float, float], ...] = ()
+) -> tuple[Status, str | None]:
+    """PlanTask on ``now`` for box 10 of a first look, which ``now`` has not at its place."""
+    target = Box(id=10, size=(0.3, 0.25, 0.2), position=(0.2, 0.13, 0.7), color="yellow")
+    below = Box(id=7, size=(0.3, 0.25, 0.2), position=(0.2, 0.13, 0.5))
+    first = Scene(boxes=(_YELLOW_3, below, target))
+    bb = py_trees.blackboard.Client(name="test")
+    for key in ("goal", "scene", "scene_fresh", "in_front", "plan", "failure"):
+        bb.register_key(key, access=py_trees.common.Access.WRITE)
+    bb.goal = Goal(1, "extract", 10, "the yellow one", target, first)
+    bb.scene, bb.scene_fresh, bb.in_front, bb.failure = now, True, in_front, None
+    task = PlanTask("plan", cell)
+    tree = py_trees.trees.BehaviourTree(task)
+    tree.tick()
+    return task.status, bb.failure
+
+
+def test_a_target_that_fell_elsewhere_is_not_reported_gone(cell: Cell) -> None:
+    # Vacuum lost carrying (extract seed 3): the dropped box lay at another place, with
+    # a new id; the tree said "no longer on the shelf" and reported the task done.
+    below = Box(id=7, size=(0.3, 0.25, 0.2), position=(0.2, 0.13, 0.5))
+    fallen = Box(id=11, size=(0.25, 0.3, 0.19), position=(0.6, 0.14, 0.1), color="yellow")
+    status, why = _vanished_target(cell, Scene(boxes=(_YELLOW_3, below, fallen)))
+    assert status is Status.FAILURE
+    assert why is not None
+    assert "box 11 looks like it" in why
+    told = cell.rig.operator.state().told
+    assert "may have fallen" in told[-1].text
+
+
+def test_a_target_hanging_out_of_the_shelf_is_not_reported_gone(cell: Cell) -> None:
+    # Vacuum lost carrying (extract seed 1): the dropped box hung tilted over the front
+    # edge of the box below; perception sees its face in front of the shelf, not a box.
+    below = Box(id=7, size=(0.3, 0.25, 0.2), position=(0.2, 0.13, 0.5))
+    status, why = _vanished_target(cell, Scene(boxes=(below,)), in_front=((0.17, -0.13, 0.73),))
+    assert status is Status.FAILURE
+    assert why is not None
+    assert "hangs out of the shelf" in why
+
+
+def test_a_target_taken_away_with_nothing_like_it_left_is_gone(cell: Cell) -> None:
+    below = Box(id=7, size=(0.3, 0.25, 0.2), position=(0.2, 0.13, 0.5))
+    # A yellow box that was already there, where it was, is not the target moved.
+    status, _ = _vanished_target(cell, Scene(boxes=(_YELLOW_3, below)))
+    assert status is Status.SUCCESS
+
+
+def test_vacuum_lost_carrying_extract_seed1_is_not_reported_done(perceiver: Perceiver) -> None:
+    from station.faults.library import FAULTS
+
+    sc = FAULTS["vacuum_lost_carrying"].inject(make_scenario("extract", 1), 1)
+    r = run_scenario(sc, perceiver=perceiver, max_s=200)
+    assert not r.success
+    assert not any("no longer on the shelf" in s for s in r.said), r.said
+    assert any("may have fallen" in s for s in r.said), r.said
+
+
 def _plan_once(cell: Cell, scene: Scene) -> Status:
     """Run one PlanTask on ``scene`` to its end (the planner job in its process)."""
     bb = py_trees.blackboard.Client(name="test")
