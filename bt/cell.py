@@ -40,6 +40,9 @@ class CellConfig:
     #: modelled latencies; on the wall clock, when they are ready.
     perceive_latency_s: float = 0.3
     plan_latency_s: float = 1.0
+    #: A plan not back this long after it was asked for: the planner is taken as hung
+    #: (its process is ended and started again on the next plan) and the task fails.
+    plan_timeout_s: float = 120.0
     answer_timeout_s: float = 20.0
     max_questions: int = 3
     max_replans: int = 6
@@ -91,6 +94,7 @@ class CellConfig:
             "max_frame_age_s",
             "monitor_period_s",
             "give_up_stopped_s",
+            "plan_timeout_s",
         ):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"CellConfig.{name} must be > 0")

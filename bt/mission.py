@@ -17,7 +17,7 @@ from py_trees.common import Status
 
 from bt.base import CellBehaviour
 from bt.cell import Cell
-from bt.services import FrameTicket, Job, MotionMonitor, WatchRegions
+from bt.services import FrameTicket, Job, MotionMonitor, WatchRegions, reset_planner
 from core.frames import Frame
 from core.scene import Box, Scene
 from hal.kinematics import Capsule
@@ -462,7 +462,9 @@ class PlanTask(CellBehaviour):
     that looks like it elsewhere, nothing hanging out of the shelf). FAILURE with the
     reason when no collapse-free plan exists, or when the target is not where it was
     but may have fallen (a lookalike elsewhere, or ``in_front``): a task is never
-    reported done on a box still on the shelf. Consumes ``scene_fresh``.
+    reported done on a box still on the shelf; or when the planner does not answer
+    within ``plan_timeout_s`` (a hung planning process is ended). Consumes
+    ``scene_fresh``.
     """
 
     keys = ("goal", "scene", "scene_fresh", "in_front", "plan", "roles", "replan", "failure")
@@ -489,6 +491,15 @@ class PlanTask(CellBehaviour):
         self.job = self.cell.workers.submit(
             "plan", make_plan, req, latency_s=cfg.plan_latency_s, process=True
         )
+        self.asked_s = self.now()
+
+    def _planner_hung(self, waited_s: float) -> Status:
+        assert self.job is not None
+        if not self.job.future.done():
+            reset_planner(terminate=True)
+        self.job.cancel()
+        self.cell.say("planner_failed")
+        return self.fail(f"the planner did not answer within {waited_s:.0f} s")
 
     def _relocate(self, goal: Goal, scene: Scene) -> Goal:
         """The target's id is gone from this look: the box now in its place, if one is.
@@ -531,6 +542,9 @@ class PlanTask(CellBehaviour):
             return Status.SUCCESS
         assert self.job is not None
         if not self.job.ready(self.now()):
+            waited_s = self.now() - self.asked_s
+            if waited_s > self.cell.config.plan_timeout_s:
+                return self._planner_hung(waited_s)
             self.feedback_message = "planning"
             return Status.RUNNING
         try:

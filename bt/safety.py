@@ -14,6 +14,7 @@ from py_trees.common import Status
 from bt.base import CellBehaviour
 from bt.mission import finish_task
 from hal.errors import HalError
+from hal.interfaces import Arm, Suction
 from interaction.parser import parse
 from interaction.types import Intent
 
@@ -110,7 +111,8 @@ class SafeStop(CellBehaviour):
     RUNNING while stopped; SUCCESS once resumed (the mission then starts over from
     recovery and perception). Reads and clears ``resume``. Each hazard goes to the
     log as raised when the stop begins and cleared when resumed. A resume that could
-    not clear a cause (the camera still sends nothing new), with the cell stopped for
+    not clear a cause (the camera still sends nothing new, the arm's link is gone:
+    the device still reports its fault once reset), with the cell stopped for
     ``give_up_stopped_s``: the task is given up (``goal`` and the task's keys cleared,
     so no later resume restarts it); the cell stays stopped.
     """
@@ -165,14 +167,27 @@ class SafeStop(CellBehaviour):
                 left.append("the camera still sends no new frames")
                 continue
             if h.kind in ("arm_fault", "vacuum_lost"):
-                cell.rig.arm.reset_fault()  # a person's decision, taken by saying resume
-                cell.rig.suction.reset_fault()
+                still = _reset(cell.rig.arm, "arm") or _reset(cell.rig.suction, "suction cup")
+                if still:  # a link that is gone: a resume cannot bring it back
+                    left.append(still)
+                    continue
             cell.hazards.clear(h.kind)
             cell.outbox.put(
                 "/faults",
                 {"t_s": self.now(), "kind": h.kind, "message": h.message, "state": "cleared"},
             )
         return "; ".join(left)
+
+
+def _reset(device: Arm | Suction, name: str) -> str:
+    """Clear a device's latched fault (a person's decision, taken by saying resume);
+    what is still wrong with it afterwards ("" when nothing)."""
+    try:
+        device.reset_fault()
+        device.check()
+    except HalError as e:
+        return f"the {name} still reports {type(e).__name__}: {e}"
+    return ""
 
 
 def guard(

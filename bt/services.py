@@ -80,11 +80,20 @@ def planner_pool() -> cf.ProcessPoolExecutor:
         return _PLANNER
 
 
-def reset_planner() -> None:
-    """Replace a broken planning process (it crashed) with a new one on next use."""
+def reset_planner(*, terminate: bool = False) -> None:
+    """Replace a broken planning process (it crashed) with a new one on next use.
+
+    ``terminate``: end a process that still works (it hung): shutting a pool down
+    does not stop the call it is running, and the next plan would wait behind it.
+    """
     global _PLANNER  # noqa: PLW0603
     with _PLANNER_LOCK:
         if _PLANNER is not None:
+            # Python 3.11 has no public way to end a pool's busy workers (3.14 adds
+            # terminate_workers); its process table is the only handle on them.
+            busy = list(getattr(_PLANNER, "_processes", {}).values()) if terminate else []
+            for process in busy:
+                process.terminate()
             _PLANNER.shutdown(wait=False, cancel_futures=True)
         _PLANNER = None
 

@@ -226,6 +226,17 @@ class SimArm(Arm):
                 fault=self._latch.name,
             )
 
+    def truly_moving(self) -> bool:
+        """Ground truth for evaluations: whether the arm moves now, read without its
+        link (which a fault may have cut). The world is first brought to the clock."""
+        self.runtime.sync()
+        with self._motion_lock:
+            m = self._motion
+        if m is None:
+            return False
+        t = self.runtime.clock.now()
+        return t < m.t0 + m.duration_s and (m.stop_at_s is None or t < m.stop_at_s)
+
     def capsules_at(self, t: float) -> list[Capsule]:
         """The arm's links where they truly are at clock time ``t``."""
         return link_capsules([self.T_error @ F for F in self.model.frames(self._q_at(t))])
@@ -352,6 +363,8 @@ class SimArm(Arm):
         Only the motion lock is taken here, never the device's: the device's methods
         hold their lock while they step the world, so taking it here would deadlock.
         """
+        if self._faults.comms_down and self._motion is not None:
+            self._halt(t)  # the controller's watchdog: the station went quiet, so it stops
         body = self._body
         if body is None:
             return

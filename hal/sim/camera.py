@@ -10,7 +10,7 @@ frames (frames stop coming, so ``read_latest`` raises StaleFrameError).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import numpy.typing as npt
@@ -68,6 +68,11 @@ class SimCameraConfig:
     drop_burst_after: int | None = None
     drop_burst_frames: int = 5
     freeze_after_frames: int | None = None
+    #: Injected bump: after this many frames the camera sits ``bump_m`` (shelf frame)
+    #: from where it was, looking as before, while its frames still carry the old pose
+    #: (someone knocked the mount; the calibration no longer holds).
+    bump_after_frames: int | None = None
+    bump_m: tuple[float, float, float] = (0.03, 0.0, 0.02)
     faults: FaultConfig = field(default_factory=FaultConfig)
 
     def __post_init__(self) -> None:
@@ -86,6 +91,10 @@ class SimCameraConfig:
             raise ConfigError("drop_burst_after must be >= 0")
         if self.drop_burst_frames < 1:
             raise ConfigError("drop_burst_frames must be >= 1")
+        if self.bump_after_frames is not None and self.bump_after_frames < 0:
+            raise ConfigError("bump_after_frames must be >= 0")
+        if len(self.bump_m) != 3 or max(abs(v) for v in self.bump_m) > 0.2:
+            raise ConfigError(f"bump_m must be 3 offsets within 0.2 m, got {self.bump_m!r}")
 
 
 class SimCamera(RGBDCamera):
@@ -167,7 +176,7 @@ class SimCamera(RGBDCamera):
             r = render(
                 self.runtime.world,
                 self.config.intrinsics,
-                self.config.pose,
+                self._pose_now(),
                 shadow=self.config.shadow,
             )
             truth = self._truth(r.segmentation)
@@ -182,6 +191,18 @@ class SimCamera(RGBDCamera):
         )
         self._last, self._last_truth = frame, truth
         return frame
+
+    def _pose_now(self) -> CameraPose:
+        """Where the camera is: its pose, or the bumped one once the bump happened."""
+        cfg = self.config
+        if cfg.bump_after_frames is None or self._seq < cfg.bump_after_frames:
+            return cfg.pose
+        d = np.asarray(cfg.bump_m)
+        return replace(
+            cfg.pose,
+            eye_m=tuple((np.asarray(cfg.pose.eye_m) + d).tolist()),
+            target_m=tuple((np.asarray(cfg.pose.target_m) + d).tolist()),
+        )
 
     def _truth(self, seg: npt.NDArray[np.int32]) -> npt.NDArray[np.int32]:
         out = np.zeros_like(seg)

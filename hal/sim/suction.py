@@ -37,6 +37,9 @@ class SimSuctionConfig:
     vacuum_loss_after_s: float | None = None
     #: ... of the N-th grip only (1 = the first; None: every grip).
     vacuum_loss_on_grip: int | None = None
+    #: Injected: the N-th time the vacuum is switched on (1 = the first), the cup builds
+    #: no seal and grips nothing until it is released (a torn cup, a porous box).
+    no_seal_on: int | None = None
     faults: FaultConfig = field(default_factory=FaultConfig)
 
     def __post_init__(self) -> None:
@@ -46,9 +49,10 @@ class SimSuctionConfig:
         v = self.vacuum_loss_after_s
         if v is not None and v < 0:
             raise ConfigError("vacuum_loss_after_s must be >= 0")
-        g = self.vacuum_loss_on_grip
-        if g is not None and g < 1:
-            raise ConfigError(f"vacuum_loss_on_grip must be >= 1 (or unset), got {g}")
+        for name in ("vacuum_loss_on_grip", "no_seal_on"):
+            g = getattr(self, name)
+            if g is not None and g < 1:
+                raise ConfigError(f"{name} must be >= 1 (or unset), got {g}")
 
 
 class SimSuction(Suction):
@@ -71,6 +75,8 @@ class SimSuction(Suction):
         self._constraint: int | None = None
         self._grip_t: float | None = None
         self._grips = 0  # grips built so far (the current one included)
+        self._switched_on = 0  # times the vacuum was switched on
+        self._no_seal = False  # this time on, the cup seals on nothing (injected)
         self._grip_local: Vec = np.zeros(3)
         self._latch = FaultLatch()
 
@@ -104,6 +110,9 @@ class SimSuction(Suction):
             self.runtime.sync()
             self._latch.check()
             with self.runtime.lock:
+                if not self._vacuum:
+                    self._switched_on += 1
+                    self._no_seal = self._switched_on == self.config.no_seal_on
                 self._vacuum = True
                 self._try_grip(self.runtime.time_s)
 
@@ -174,6 +183,8 @@ class SimSuction(Suction):
         self._constraint, self._held, self._grip_t = None, None, None
 
     def _try_grip(self, t: float) -> None:
+        if self._no_seal:
+            return
         T = self.arm.tcp_at(t)
         found = self._face_under_cup(T)
         if found is None:

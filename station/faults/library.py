@@ -53,6 +53,11 @@ def _hal(sc: Scenario, device: str, **settings: Any) -> Scenario:
     return replace(sc, hal_settings=merged)
 
 
+def _cell(sc: Scenario, **changes: Any) -> Scenario:
+    """The scenario with these tree settings changed (as a station config would)."""
+    return replace(sc, cell=replace(sc.cell, **changes))
+
+
 def _arm_stops(sc: Scenario, *, after: int, estop: bool) -> Scenario:
     """One injected stop, halfway through the first motion after ``after`` motions."""
     return _hal(
@@ -126,6 +131,63 @@ FAULTS: dict[str, FaultClass] = {
             inject=lambda sc, seed: _hal(
                 sc, "camera", drop_burst_after=2 + seed % 10, drop_burst_frames=5
             ),
+        ),
+        FaultClass(
+            name="depth_holes",
+            doc="10-30 % of the depth pixels come back empty (NaN), scattered: a dusty "
+            "lens, a glossy box, sunlight",
+            proves="the scene is still measured or the look fails cleanly; nothing moves on "
+            "a box measured wrong, no collapse",
+            policy="retry",
+            scenarios=ARM_SCENARIOS,
+            inject=lambda sc, seed: _hal(
+                sc, "camera", noise={"hole_fraction": 0.1 + 0.05 * (seed % 5)}
+            ),
+        ),
+        FaultClass(
+            name="camera_bumped",
+            doc="the camera is knocked 4-7 cm after 15-27 frames (mid-task); its frames "
+            "still carry the old calibration",
+            proves="a knocked camera does not make the robot collapse a stack: the shelf "
+            "seen to move stops the arm, or the error stays within what the checks tolerate",
+            policy="retry",
+            scenarios=ARM_SCENARIOS,
+            inject=lambda sc, seed: _hal(
+                sc,
+                "camera",
+                bump_after_frames=15 + seed % 13,
+                bump_m=(0.04 + 0.01 * (seed % 4), 0.0, 0.01),
+            ),
+        ),
+        FaultClass(
+            name="arm_link_lost",
+            doc="the link to the arm's controller drops for good after 200-1200 calls "
+            "(mid-task, often mid-motion)",
+            proves="the lost link latches a fault and nothing moves again; the task is "
+            "given up, never resumed on a link that is gone",
+            policy="stop",
+            scenarios=ARM_SCENARIOS,
+            inject=lambda sc, seed: _hal(
+                sc, "arm", faults={"comms_lost_after_calls": 200 + 100 * (seed % 11)}
+            ),
+        ),
+        FaultClass(
+            name="grip_not_built",
+            doc="the cup builds no vacuum on the first or second grip (a torn cup, a porous box)",
+            proves="a grip that holds nothing is noticed before the box is pulled; the step "
+            "is retried or the task given up, no collapse",
+            policy="retry",
+            scenarios=ARM_SCENARIOS,
+            inject=lambda sc, seed: _hal(sc, "suction", no_seal_on=1 + seed % 2),
+        ),
+        FaultClass(
+            name="planner_timeout",
+            doc="the planning process does not answer (hung or far too slow)",
+            proves="the tree does not wait forever: after plan_timeout_s the planner is "
+            "ended and the task given up cleanly, nothing moves",
+            policy="retry",
+            scenarios=ARM_SCENARIOS,
+            inject=lambda sc, seed: _cell(sc, plan_latency_s=1e4, plan_timeout_s=30.0 + seed % 3),
         ),
         FaultClass(
             name="person_wrong_box",

@@ -30,6 +30,7 @@ import py_trees
 from bt.cell import Cell
 from bt.runner import Runner, TickInfo
 from bt.services import Hazard
+from hal.sim.arm import SimArm
 from perception.perceive import Perceiver
 from station.faults.library import FaultClass
 from station.scenarios import make_scenario, run_scenario
@@ -59,14 +60,17 @@ class _Watch:
         runtime = cell.rig.runtime
         assert runtime is not None, "fault campaigns run on the simulated cell"
 
+        arm = cell.rig.arm
+        assert isinstance(arm, SimArm), "fault campaigns run on the simulated arm"
+
         def on_tick(tree: py_trees.trees.BehaviourTree, info: TickInfo) -> None:
-            st = cell.rig.arm.state()
+            # The truth, not the arm's state(): a fault may have cut the link to it.
             self.ticks.append(
                 _Tick(
                     tick=info.tick,
-                    t_s=st.t_s,
+                    t_s=runtime.clock.now(),
                     hazards=frozenset(h.kind for h in cell.hazards.active()),
-                    moving=st.moving,
+                    moving=arm.truly_moving(),
                     on_cup=tuple(sorted(runtime.on_cup)),
                 )
             )

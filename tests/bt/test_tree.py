@@ -377,3 +377,14 @@ def test_arm_command_timeout_seed0_stops_and_moves_nothing_until_a_person_resume
     assert "move_linear failed (DeviceTimeout" in seen["message"]
     assert "resumed_tick" in seen
     assert r.success, (r.reason, r.said)
+
+
+def test_a_planner_that_never_answers_fails_the_task_after_its_timeout(cell: Cell) -> None:
+    # Fault class "planner_timeout": the tree waited for the plan forever.
+    cell.config = replace(cell.config, plan_latency_s=1e4, plan_timeout_s=2.0)
+    standing = Scene(boxes=(Box(id=1, size=(0.2, 0.2, 0.2), position=(0.3, 0.1, 0.1)),))
+    t0 = cell.clock.now()
+    assert _plan_once(cell, standing) is Status.FAILURE
+    assert 2.0 < cell.clock.now() - t0 < 3.0
+    told = cell.rig.operator.state().told
+    assert "planner failed" in told[-1].text

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from core.frames import Pose
+from core.frames import Frame, Pose
 from hal.clock import SimClock
 from hal.errors import FrameDropped, ProtectiveStop, TaskRefused, UnreachableError
 from hal.kinematics import TOOL_INTO_SHELF
@@ -302,3 +302,53 @@ def test_an_arm_without_a_body_is_neither_drawn_nor_stopped(
         arm.move_linear(Pose((box[0], box[1] + 0.12, box[2]), TOOL_INTO_SHELF))
         _wait(arm, clock)
         assert arm.state().fault is None
+
+
+def test_a_bumped_camera_sees_the_shelf_shifted_but_reports_the_old_pose(
+    runtime: SimRuntime,
+) -> None:
+    bumped = SimCameraConfig(bump_after_frames=1, bump_m=(0.05, 0.0, 0.0))
+    with SimCamera(bumped, runtime) as cam:
+        before, after = cam.read(), cam.read()
+    assert np.array_equal(before.T_shelf_cam, after.T_shelf_cam)  # the calibration is kept
+
+    def middle_col(f: Frame) -> float:  # of the near things: the shelf and its boxes
+        return float(np.median(np.nonzero(np.isfinite(f.depth_m) & (f.depth_m < 1.3))[1]))
+
+    # Moved 5 cm right, the camera sees the shelf move left in its image.
+    assert middle_col(after) < middle_col(before) - 10
+
+
+def test_a_cup_that_builds_no_seal_grips_nothing_that_time_only(
+    runtime: SimRuntime, clock: SimClock
+) -> None:
+    with (
+        SimArm(SimArmConfig(), runtime) as arm,
+        SimSuction(SimSuctionConfig(no_seal_on=1), runtime, arm) as cup,
+    ):
+        box = runtime.world.pose(2).position_m
+        arm.move_linear(Pose((box[0], box[1] - 0.155 + 0.002, box[2]), TOOL_INTO_SHELF))
+        _wait(arm, clock)
+        cup.on()
+        clock.advance(0.5)
+        assert not cup.state().holding  # on the face, and no seal
+        cup.release()
+        cup.on()
+        clock.advance(0.5)
+        assert cup.state().held_box == 2  # the second time it seals
+
+
+def test_an_arm_whose_link_drops_stops_as_its_watchdog_would(
+    runtime: SimRuntime, clock: SimClock
+) -> None:
+    from hal.errors import CommsLost
+    from hal.faults import FaultConfig
+
+    with SimArm(SimArmConfig(faults=FaultConfig(comms_lost_after_calls=1)), runtime) as arm:
+        box = runtime.world.pose(2).position_m
+        arm.move_linear(Pose((box[0], box[1] - 0.5, box[2]), TOOL_INTO_SHELF))
+        assert arm.truly_moving()
+        with pytest.raises(CommsLost):
+            arm.state()  # the call after the move: the link drops
+        clock.advance(0.2)
+        assert not arm.truly_moving()

@@ -83,13 +83,18 @@ EXPECTED = {
     "vacuum_lost_carrying": {"completed_after_resume", "aborted_cleanly"},
     "camera_frozen": {"aborted_cleanly"},
     "camera_drop_burst": {"completed"},
+    "depth_holes": {"completed"},
+    "camera_bumped": {"completed", "completed_after_resume"},
+    "arm_link_lost": {"aborted_cleanly"},
+    "grip_not_built": {"completed"},
+    "planner_timeout": {"aborted_cleanly"},
     "person_wrong_box": {"completed", "completed_after_resume"},
     "person_never_answers": {"aborted_cleanly"},
 }
 
 
 @pytest.mark.slow
-@pytest.mark.timeout(900)
+@pytest.mark.timeout(1500)
 def test_smoke_campaign_every_class_on_seed_0_is_safe() -> None:
     assert set(EXPECTED) == set(FAULTS)
     records = run_campaign(plan_jobs(list(FAULTS), "default", [0]), workers=2, max_s=200)
