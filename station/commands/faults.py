@@ -24,7 +24,18 @@ def register(sub: SubParsers) -> None:
         help="default (each class's first), all, or a comma list of extract,clear,assist",
     )
     r.add_argument("--seeds", default="0", help="A-B or a comma list (default 0)")
-    r.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
+    r.add_argument(
+        "--jobs", type=int, default=2, help="workers (processes, or Ray actors; default 2)"
+    )
+    r.add_argument(
+        "--backend",
+        choices=("local", "ray"),
+        default="local",
+        help="local: a process pool here; ray: a Ray cluster (started here unless --address)",
+    )
+    r.add_argument(
+        "--address", default=None, help="join the Ray cluster at this address (ray backend)"
+    )
     r.add_argument("--max-s", type=float, default=300.0, help="simulated seconds per run")
     r.add_argument("--out", default=None, help="write each run's MCAP log to this directory")
     r.add_argument("--json", action="store_true", help="print one JSON object")
@@ -52,6 +63,8 @@ def run_campaign_cmd(args: argparse.Namespace) -> dict[str, Any]:
     names = list(FAULTS) if args.classes == "all" else [c for c in args.classes.split(",") if c]
     if args.jobs < 1 or args.max_s <= 0:
         raise ValueError("--jobs must be >= 1 and --max-s > 0")
+    if args.address and args.backend != "ray":
+        raise ValueError("--address needs --backend ray")
     jobs = plan_jobs(names, args.scenarios, parse_seeds(args.seeds))
     if not jobs:
         raise ValueError(f"no runs: none of {names} applies to the scenarios {args.scenarios!r}")
@@ -62,6 +75,8 @@ def run_campaign_cmd(args: argparse.Namespace) -> dict[str, Any]:
             max_s=args.max_s,
             log_dir=Path(args.out) if args.out else None,
             on_done=lambda _r: bar.update(1),
+            backend=args.backend,
+            address=args.address,
         )
     summary = summarize(records)
     if not args.json:

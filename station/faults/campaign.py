@@ -15,7 +15,7 @@ from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from station.faults.library import FAULTS, fault_class
 
@@ -88,6 +88,14 @@ def _worker_run(job: Job, max_s: float, log_dir: str | None) -> dict[str, Any]:
         }
 
 
+Backend = Literal["local", "ray"]
+BACKENDS: tuple[Backend, ...] = ("local", "ray")
+
+
+class CampaignError(ValueError):
+    """The campaign's settings cannot run: no Ray, no cluster at the address."""
+
+
 def run_campaign(
     jobs: list[Job],
     *,
@@ -95,30 +103,107 @@ def run_campaign(
     max_s: float = 300.0,
     log_dir: Path | None = None,
     on_done: Callable[[dict[str, Any]], None] | None = None,
+    backend: Backend = "local",
+    address: str | None = None,
 ) -> list[dict[str, Any]]:
-    """Run every job; the records in job order."""
+    """Run every job on ``workers`` workers; the records in job order.
+
+    ``backend``: ``local`` (a process pool on this machine) or ``ray``: a local Ray
+    cluster started for the campaign, or the cluster at ``address`` (every node with
+    this project installed at the same commit; ``log_dir`` is then a path on the
+    nodes). Both give the same records for the same jobs.
+    """
+    if backend not in BACKENDS:
+        raise ValueError(f"backend {backend!r} is unknown (allowed: {', '.join(BACKENDS)})")
     if log_dir is not None:
         log_dir.mkdir(parents=True, exist_ok=True)
     logs = None if log_dir is None else str(log_dir)
     records: dict[Job, dict[str, Any]] = {}
+
+    def done(rec: dict[str, Any]) -> None:
+        records[Job(rec["class"], rec["scenario"], rec["seed"])] = rec
+        if on_done is not None:
+            on_done(rec)
+
     n = max(1, min(workers, len(jobs) or 1))
-    # A fresh pool per batch of about RUNS_PER_WORKER runs per worker, not the pool's
-    # max_tasks_per_child: on Python 3.11 a pool replacing its workers could hang with
-    # no worker left (seen here, 18 minutes into a campaign).
-    batch = n * RUNS_PER_WORKER
-    for start in range(0, len(jobs), batch):
-        todo = jobs[start : start + batch]
+    # Fresh workers per batch of about RUNS_PER_WORKER runs per worker (a long-lived
+    # worker's memory grows), not the pool's max_tasks_per_child: on Python 3.11 a
+    # pool replacing its workers could hang with no worker left (seen here, 18
+    # minutes into a campaign).
+    batches = [jobs[i : i + n * RUNS_PER_WORKER] for i in range(0, len(jobs), n * RUNS_PER_WORKER)]
+    if backend == "ray":
+        _run_on_ray(batches, n, max_s, logs, done, address=address)
+    else:
+        _run_locally(batches, n, max_s, logs, done)
+    return [records[j] for j in jobs]
+
+
+def _run_locally(
+    batches: list[list[Job]],
+    n: int,
+    max_s: float,
+    logs: str | None,
+    done: Callable[[dict[str, Any]], None],
+) -> None:
+    for todo in batches:
         with ProcessPoolExecutor(
             max_workers=n,
             mp_context=multiprocessing.get_context("spawn"),
             initializer=_worker_start,
         ) as pool:
-            futures = {pool.submit(_worker_run, job, max_s, logs): job for job in todo}
+            futures = [pool.submit(_worker_run, job, max_s, logs) for job in todo]
             for fut in as_completed(futures):
-                records[futures[fut]] = rec = fut.result()
-                if on_done is not None:
-                    on_done(rec)
-    return [records[j] for j in jobs]
+                done(fut.result())
+
+
+class _RayWorker:
+    """One campaign worker as a Ray actor: its own process, model loaded once."""
+
+    def __init__(self) -> None:
+        _worker_start()
+
+    def run(self, job: Job, max_s: float, logs: str | None) -> dict[str, Any]:
+        return _worker_run(job, max_s, logs)
+
+
+def _run_on_ray(
+    batches: list[list[Job]],
+    n: int,
+    max_s: float,
+    logs: str | None,
+    done: Callable[[dict[str, Any]], None],
+    *,
+    address: str | None,
+) -> None:
+    try:
+        import ray
+        from ray.util import ActorPool
+    except ImportError as e:  # pragma: no cover - ray is a locked dependency
+        raise CampaignError("the ray backend needs the ray package: run make setup") from e
+    started = not ray.is_initialized()
+    if started:
+        quiet: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False}
+        try:
+            if address is None:
+                ray.init(num_cpus=n, **quiet)
+            else:
+                ray.init(address=address, **quiet)
+        except (ConnectionError, RuntimeError, ValueError) as e:
+            raise CampaignError(
+                f"cannot start or join a Ray cluster ({address or 'local'}): {e}"
+            ) from e
+    try:
+        actor: Any = ray.remote(num_cpus=1)(_RayWorker)
+        for todo in batches:
+            workers = [actor.remote() for _ in range(min(n, len(todo)))]
+            pool = ActorPool(workers)
+            for rec in pool.map_unordered(lambda w, job: w.run.remote(job, max_s, logs), todo):
+                done(rec)
+            for w in workers:
+                ray.kill(w)
+    finally:
+        if started:
+            ray.shutdown()
 
 
 def summarize(records: list[dict[str, Any]]) -> dict[str, Any]:

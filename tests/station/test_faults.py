@@ -116,3 +116,18 @@ def test_the_box_a_lost_vacuum_drops_is_the_faults_not_the_robots() -> None:
     record, dropped = _measure(fc, ticks, [Hazard("vacuum_lost", "VacuumLost", 0.1)], started=[])
     assert dropped == {5}  # on the cup the tick before: the detection tick's cup is empty
     assert record["stop"] == {"tick": 2, "ticks": 0}
+
+
+@pytest.mark.slow
+@pytest.mark.timeout(900)
+def test_the_ray_backend_gives_the_records_the_local_pool_gives() -> None:
+    # A local Ray cluster started for the campaign, as `faults run --backend ray` does.
+    jobs = plan_jobs(["protective_stop"], "default", [0])
+    local = run_campaign(jobs, workers=1, max_s=30)
+    on_ray = run_campaign(jobs, workers=1, max_s=30, backend="ray")
+
+    def same(records: list[dict[str, object]]) -> list[dict[str, object]]:
+        return [{k: v for k, v in r.items() if k != "wall_s"} for r in records]
+
+    assert same(on_ray) == same(local)
+    assert local[0]["detected"] is not None  # the run got as far as its fault
