@@ -154,7 +154,7 @@ def _layered(g: Any) -> dict[int, tuple[float, float]]:
     return {n: (float(x), float(y)) for n, (x, y) in nx.spring_layout(g, seed=0).items()}
 
 
-def _table(headers: list[str], rows: list[list[Any]]) -> str:
+def html_table(headers: list[str], rows: list[list[Any]]) -> str:
     if not rows:
         return "<p class=muted>none</p>"
     head = "".join(f"<th>{html.escape(h)}</th>" for h in headers)
@@ -172,7 +172,7 @@ def _fmt(v: Any) -> str:
     return str(v)
 
 
-_CSS = """
+REPORT_CSS = """
 body{font-family:sans-serif;margin:2em;max-width:1100px;color:#222}
 h1{font-size:1.5em}h2{border-bottom:1px solid #ccc;padding-bottom:.2em;margin-top:1.6em}
 table{border-collapse:collapse;margin:.5em 0}td,th{border:1px solid #ccc;padding:.2em .6em;
@@ -188,7 +188,7 @@ def render_html(r: Review) -> str:
     d = r.data
     log = d["log"]
     parts = ["<!DOCTYPE html><html><head><meta charset='utf-8'><title>shelfmate shift review"]
-    parts.append(f"</title><style>{_CSS}</style></head><body>")
+    parts.append(f"</title><style>{REPORT_CSS}</style></head><body>")
     shift = d["shift"] or {}
     title = "Shift review"
     if shift:
@@ -213,7 +213,7 @@ def render_html(r: Review) -> str:
     robot, human = d["boxes"]["robot"], d["boxes"]["human"]
     parts.append("<h2>Summary</h2>")
     parts.append(
-        _table(
+        html_table(
             ["", ""],
             [
                 ["shift time (s)", f"{_fmt(log['first_t_s'])} - {_fmt(log['last_t_s'])}"],
@@ -235,7 +235,7 @@ def render_html(r: Review) -> str:
     )
     if shift.get("summary"):
         parts.append("<h3>Shift summary (as recorded)</h3>")
-        parts.append(_table(["key", "value"], [[k, v] for k, v in shift["summary"].items()]))
+        parts.append(html_table(["key", "value"], [[k, v] for k, v in shift["summary"].items()]))
 
     parts.append("<h2>Timeline of the work</h2>")
     png = timeline_png(r)
@@ -243,7 +243,7 @@ def render_html(r: Review) -> str:
 
     parts.append("<h2>Tasks</h2>")
     parts.append(
-        _table(
+        html_table(
             [
                 "task",
                 "kind",
@@ -274,7 +274,7 @@ def render_html(r: Review) -> str:
 
     parts.append("<h2>Faults</h2>")
     parts.append(
-        _table(
+        html_table(
             ["kind", "raised s", "message", "ended", "cleared s", "after s"],
             [
                 [
@@ -293,7 +293,7 @@ def render_html(r: Review) -> str:
     parts.append("<h2>Ticks</h2>")
     dur = ticks["duration_ms"]
     parts.append(
-        _table(
+        html_table(
             ["count", "first", "last", "gaps", "missing", "rate Hz", "p50 ms", "p99 ms", "max ms"],
             [
                 [
@@ -314,7 +314,7 @@ def render_html(r: Review) -> str:
     parts.append("<h2>Latencies (ms)</h2>")
     lat = d["latency_ms"]
     parts.append(
-        _table(
+        html_table(
             ["", "n", "p50", "p95", "max"],
             [
                 [name, lat[k]["count"], lat[k]["p50"], lat[k]["p95"], lat[k]["max"]]
@@ -368,7 +368,7 @@ def _plans(r: Review) -> list[str]:
                 f"person alone {_fmt(sched.get('human_only_s'))} s)</p>"
             )
             parts.append(
-                _table(
+                html_table(
                     ["box", "agent", "action", "start s", "end s"],
                     [
                         [
@@ -389,7 +389,7 @@ def _plans(r: Review) -> list[str]:
 def _dialogue(d: dict[str, Any]) -> list[str]:
     parts = ["<h2>Dialogue</h2>"]
     parts.append(
-        _table(
+        html_table(
             ["t s", "kind", "source", "text", "latency ms", "STT ms", "LLM ms"],
             [
                 [

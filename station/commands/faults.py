@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import shlex
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -38,6 +40,9 @@ def register(sub: SubParsers) -> None:
     )
     r.add_argument("--max-s", type=float, default=300.0, help="simulated seconds per run")
     r.add_argument("--out", default=None, help="write each run's MCAP log to this directory")
+    r.add_argument(
+        "--html", default=None, metavar="REPORT.html", help="also write the campaign's report"
+    )
     r.add_argument("--json", action="store_true", help="print one JSON object")
     r.set_defaults(func=run_campaign_cmd)
 
@@ -79,6 +84,11 @@ def run_campaign_cmd(args: argparse.Namespace) -> dict[str, Any]:
             address=args.address,
         )
     summary = summarize(records)
+    if args.html:
+        from station.faults.report import write_campaign_html
+
+        command = shlex.join(["shelfmate", *sys.argv[1:]]) if sys.argv[1:] else ""
+        write_campaign_html(args.html, records, summary, command=command)
     if not args.json:
         for name, s in summary.items():
             outcomes = ", ".join(f"{n} {o}" for o, n in s["outcomes"].items())

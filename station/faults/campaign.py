@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import multiprocessing
 import os
+import traceback
 from collections.abc import Callable, Iterable
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import dataclass
@@ -78,6 +79,8 @@ def _worker_run(job: Job, max_s: float, log_dir: str | None) -> dict[str, Any]:
             FAULTS[job.fault], job.scenario, job.seed, perceiver=_PERCEIVER, max_s=max_s, log=log
         )
     except Exception as e:  # noqa: BLE001 - a crashed run is a finding, recorded with its error
+        last = traceback.extract_tb(e.__traceback__)[-1]
+        written = [] if log is None else sorted(log.parent.glob(f"{log.stem}-*.mcap"))
         return {
             "class": job.fault,
             "scenario": job.scenario,
@@ -85,6 +88,9 @@ def _worker_run(job: Job, max_s: float, log_dir: str | None) -> dict[str, Any]:
             "outcome": "crashed",
             "unsafe_reasons": [],
             "reason": f"{type(e).__name__}: {e}",
+            "where": f"{last.filename}:{last.lineno} in {last.name}",
+            # What the run logged before it crashed: readable, if cut short.
+            "log": str(written[0]) if written else None,
         }
 
 

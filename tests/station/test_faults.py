@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -131,3 +132,35 @@ def test_the_ray_backend_gives_the_records_the_local_pool_gives() -> None:
 
     assert same(on_ray) == same(local)
     assert local[0]["detected"] is not None  # the run got as far as its fault
+
+
+def test_the_campaign_report_puts_the_bad_runs_first_with_their_replay_command(
+    tmp_path: Path,
+) -> None:
+    from station.faults.report import write_campaign_html
+
+    fine = {
+        "class": "protective_stop",
+        "scenario": "extract",
+        "seed": 1,
+        "outcome": "completed_after_resume",
+        "unsafe_reasons": [],
+        "reason": None,
+        "stop": {"tick": 40, "ticks": 0},
+        "motions_after_detection": 0,
+        "log": str(tmp_path / "fine-0001.mcap"),
+    }
+    unsafe = {
+        **fine,
+        "seed": 2,
+        "outcome": "unsafe",
+        "stop": {"tick": 9, "ticks": 3},
+        "unsafe_reasons": ["moved <before> a resume"],
+        "log": str(tmp_path / "bad run-0001.mcap"),
+    }
+    records = [fine, unsafe]
+    page = write_campaign_html(tmp_path / "r.html", records, summarize(records)).read_text()
+    assert "2 runs, 1 bad run(s)" in page
+    assert page.index("moved &lt;before&gt; a resume") < page.index("fine-0001.mcap")
+    assert "shelfmate replay &#x27;" in page  # the path with a space, quoted for a shell
+    assert "http" not in page  # self-contained
