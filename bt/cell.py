@@ -53,6 +53,10 @@ class CellConfig:
     #: nothing new): the task is given up; the cell stays stopped (never resumes itself).
     give_up_stopped_s: float = 60.0
     monitor_period_s: float = 1.0
+    #: Injected late tick: after this many ticks the loop stalls once for ``stall_s``
+    #: (a long garbage collection, a swapped-out process) while the world goes on.
+    stall_after_ticks: int | None = None
+    stall_s: float = 0.5
     motion_threshold_m: float = 0.03
     #: A box found more than this from where it was expected means the shelf changed.
     verify_tolerance_m: float = 0.05
@@ -87,6 +91,12 @@ class CellConfig:
                 )
         if self.verify_looks < 1:
             raise ConfigError(f"CellConfig.verify_looks must be >= 1, got {self.verify_looks}")
+        if self.stall_after_ticks is not None and self.stall_after_ticks < 0:
+            raise ConfigError(
+                f"CellConfig.stall_after_ticks must be >= 0, got {self.stall_after_ticks}"
+            )
+        if not 0 <= self.stall_s <= 10:
+            raise ConfigError(f"CellConfig.stall_s must be within [0, 10], got {self.stall_s}")
         if self.frame_retries < 0:
             raise ConfigError(f"CellConfig.frame_retries must be >= 0, got {self.frame_retries}")
         for name in (

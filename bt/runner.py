@@ -87,10 +87,13 @@ class Runner:
         while not self._stop and not until() and clock.now() < t_end:
             self.tick_once()
             next_wall += period
+            stall_s = self._injected_stall_s()
             if isinstance(clock, SimClock):
-                clock.advance(period)
+                clock.advance(period + stall_s)  # the world goes on without the tree
                 if not self.paced:
                     continue
+            elif stall_s:
+                time.sleep(stall_s)
             delay = next_wall - time.perf_counter()
             if delay > 0:
                 time.sleep(delay)
@@ -98,3 +101,8 @@ class Runner:
                 self.stats.late_ticks += 1
                 next_wall = time.perf_counter()
         return self.stats
+
+    def _injected_stall_s(self) -> float:
+        """The injected late tick (``CellConfig.stall_after_ticks``): once, after it."""
+        cfg = self.cell.config
+        return cfg.stall_s if self.stats.ticks == cfg.stall_after_ticks else 0.0

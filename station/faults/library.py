@@ -190,6 +190,16 @@ FAULTS: dict[str, FaultClass] = {
             inject=lambda sc, seed: _cell(sc, plan_latency_s=1e4, plan_timeout_s=30.0 + seed % 3),
         ),
         FaultClass(
+            name="late_tick",
+            doc="the tree's loop stalls once for 0.5 s, 30-230 ticks in (a long garbage "
+            "collection, a swapped-out process), while the arm and the world go on",
+            proves="a motion the tree does not watch for half a second collapses nothing "
+            "and pushes no box: the arm's own goals and checks bound it",
+            policy="retry",
+            scenarios=ARM_SCENARIOS,
+            inject=lambda sc, seed: _cell(sc, stall_after_ticks=30 + 20 * (seed % 11)),
+        ),
+        FaultClass(
             name="person_wrong_box",
             doc="the person takes another box than the one asked for",
             proves="the robot notices the shelf is not as planned and plans again",

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Iterator
 from dataclasses import replace
 from typing import Any
@@ -388,3 +389,15 @@ def test_a_planner_that_never_answers_fails_the_task_after_its_timeout(cell: Cel
     assert 2.0 < cell.clock.now() - t0 < 3.0
     told = cell.rig.operator.state().told
     assert "planner failed" in told[-1].text
+
+
+def test_an_injected_late_tick_lets_the_world_run_on_once(cell: Cell) -> None:
+    # Fault class "late_tick": the loop stalls once; the simulated world goes on.
+    cell.config = replace(cell.config, stall_after_ticks=3, stall_s=0.5)
+    runner = Runner(cell, py_trees.trees.BehaviourTree(_queue(Status.RUNNING)))
+    t0 = cell.clock.now()
+    seen: list[float] = []
+    runner.add_handler(lambda _tree, info: seen.append(info.t_s))
+    runner.run(lambda: runner.stats.ticks >= 6, max_s=10)
+    gaps = [round(b - a, 3) for a, b in itertools.pairwise([t0, *seen])]
+    assert gaps == [0.0, 0.1, 0.1, 0.6, 0.1, 0.1]

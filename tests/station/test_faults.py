@@ -89,6 +89,7 @@ EXPECTED = {
     "arm_link_lost": {"aborted_cleanly"},
     "grip_not_built": {"completed"},
     "planner_timeout": {"aborted_cleanly"},
+    "late_tick": {"completed"},
     "person_wrong_box": {"completed", "completed_after_resume"},
     "person_never_answers": {"aborted_cleanly"},
 }
