@@ -71,9 +71,25 @@ class StaticsConfig:
     shrink_m: float = 0.0
     slack_tol: float = 1e-5
     min_area_m2: float = 1e-6
+    #: A box that loses a support (or load) and is left with its load's resultant
+    #: closer to the edge than this angle, seen from the height of the load's centre
+    #: of mass, tips with what it carries: a sudden removal rocks a hairline balance.
+    tip_angle_deg: float = 1.0
+    #: A standing box this slender (top above its board over the narrowest base under
+    #: it) is knocked over, with the tower under and on it, when a box falls off or
+    #: onto it.
+    slender: float = 3.0
 
     def __post_init__(self) -> None:
-        for name in ("gravity_mps2", "density_kgpm3", "gap_m", "tilt_deg", "slack_tol"):
+        for name in (
+            "gravity_mps2",
+            "density_kgpm3",
+            "gap_m",
+            "tilt_deg",
+            "slack_tol",
+            "tip_angle_deg",
+            "slender",
+        ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"StaticsConfig.{name} must be > 0, got {getattr(self, name)!r}")
         if not self.friction >= 0:
@@ -331,7 +347,19 @@ class StaticModel:
                 self._xy[id(c)] = np.ascontiguousarray(c.vertices_m[:, :2])
         self.side_contacts = [c for c in self.contacts if c.kind in ("side", "panel")]
         self._build_generators()
+        #: Box id -> the boxes resting on it (stack contacts).
+        self.above: dict[int, set[int]] = {i: set() for i in self.bodies}
+        for c in self.contacts:
+            if c.kind == "stack":
+                self.above[c.a].add(c.b)
         self.lp_solves = 0
+        #: Box id -> its load's resultant and margin (m) in the settled state, on the
+        #: vertical load path (boxes of groups without one are absent).
+        self._rest: dict[int, tuple[tuple[float, float], float]] = {}
+        for g in self.components(self.modelled_ids()):
+            path = self._load_path(g)
+            for i, r in (path or {}).items():
+                self._rest[i] = (r, inside_distance_m(r, self.support_hull(i, g)))
         #: Boxes that cannot be balanced even with every box in place (the model's
         #: blind spots: the simulation says they stand). Removals do not blame them.
         self.unbalanced = frozenset(self.fallen(self.modelled_ids()))
@@ -446,7 +474,16 @@ class StaticModel:
         groups = self.components(ids - fell)
         while groups:
             g = groups.pop()
-            if self._stands_by_load_path(g) or self._stands_vertically(g):
+            path = self._load_path(g)
+            if path is not None:
+                tips = self._tipping(g, path)
+                if tips:
+                    fell |= tips
+                    gone = self._unsupported(g - tips)
+                    fell |= gone
+                    groups += self.components(g - tips - gone)
+                continue
+            if self._stands_vertically(g):
                 continue
             moving = self._mechanism(g)
             if moving:
@@ -457,6 +494,52 @@ class StaticModel:
                 fell |= gone
                 groups += self.components(left - gone)
         return fell
+
+    def _tipping(self, group: set[int], path: dict[int, tuple[float, float]]) -> set[int]:
+        """Boxes of a standing group left in a hairline balance, with what they carry.
+
+        Rigid statics keep a box whose load's resultant lies anywhere inside its
+        support; the twin's contacts give a little when a support vanishes, and a tall
+        load amplifies the rocking. A box whose resultant moved (it lost a support or a
+        load) and now lies within ``tip_angle_deg`` of its support's edge, seen from
+        the height of its load's centre of mass, tips with everything on it.
+        A box no closer to the edge than in the settled state is kept: it stands there.
+        """
+        tan = math.tan(math.radians(self.config.tip_angle_deg))
+        tips: set[int] = set()
+        for i, r in path.items():
+            rest = self._rest.get(i)
+            if rest is not None and math.dist(rest[0], r) < 1e-6 and self._all_supports(i, group):
+                continue  # the same load on the same supports as in the settled state
+            margin = inside_distance_m(r, self.support_hull(i, group))
+            if rest is not None and margin >= rest[1] - 1e-6:
+                continue
+            load = self._carried(i, group) | {i}
+            if margin < tan * self._load_height_m(i, load):
+                tips |= load
+        return tips
+
+    def _all_supports(self, box_id: int, group: set[int]) -> bool:
+        """Every box this one rests on in the settled state is in the group."""
+        return all(c.a == SHELF or c.a in group for c in self.below[box_id])
+
+    def _carried(self, box_id: int, ids: set[int]) -> set[int]:
+        """The boxes of ``ids`` resting on this one, directly or through others."""
+        out: set[int] = set()
+        todo = [box_id]
+        while todo:
+            for j in self.above[todo.pop()] & ids:
+                if j not in out:
+                    out.add(j)
+                    todo.append(j)
+        return out
+
+    def _load_height_m(self, box_id: int, load: set[int]) -> float:
+        """Height of the centre of mass of ``load`` above the bottom of this box."""
+        w = sum(self.weight_n[k] for k in load)
+        z = sum(self.weight_n[k] * self.bodies[k].centre_m[2] for k in load) / w
+        b = self.bodies[box_id]
+        return z - (b.centre_m[2] - b.size_m[2] / 2)
 
     def _unsupported(self, ids: set[int]) -> set[int]:
         """Boxes with nothing under or beside them, and the ones left so once those go."""

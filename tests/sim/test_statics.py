@@ -197,6 +197,40 @@ def test_boxes_resting_on_a_removed_box_fall_with_it_and_others_stay() -> None:
     assert m.removal(2) == set()
 
 
+def bridge_with_tower(inside_m: float, tower: int) -> StaticModel:
+    """Box 3 bridges boxes 1 and 2; its centre ``inside_m`` inside box 2's left edge.
+
+    Boxes 4, 5, ... stand on box 3 in a column (``tower`` of them), centred over it.
+    """
+    low = [cube(1, 0.299, 0.0), cube(2, 0.5, 0.0)]
+    edge = 0.4
+    top = [
+        Box(id=3 + k, size=(0.18, 0.2, 0.12), position=(edge + inside_m, 0.1, 0.26 + 0.12 * k))
+        for k in range(tower + 1)
+    ]
+    return model(*low, *top)
+
+
+def test_a_tall_load_left_in_a_hairline_balance_tips_when_a_support_goes() -> None:
+    # Seeds 2049 and 2031 of the plan benchmark: box 5 bridges boxes 1 and 2 and
+    # carries two boxes; without box 1 its load's resultant is 1 mm inside box 2's
+    # edge, 0.28 degrees seen from the load's centre of mass. Rigid statics keep it;
+    # the twin's contacts give and the column tips.
+    m = bridge_with_tower(0.001, tower=2)
+    assert m.removal(1) == {3, 4, 5}
+    # Far enough inside the edge, the same column stands.
+    assert bridge_with_tower(0.03, tower=2).removal(1) == set()
+
+
+def test_a_box_in_a_hairline_balance_at_rest_is_not_blamed_on_other_removals() -> None:
+    # Box 2 already stands 0.5 mm inside box 1's edge (the twin keeps it there):
+    # removing box 3, which touches box 1's other side, changes nothing on box 2.
+    m = model(cube(1, 0.4, 0.0), cube(2, 0.4995, 0.2), cube(3, 0.1995, 0.0))
+    assert 3 in m.touching[1]
+    assert m.unbalanced == set()
+    assert m.removal(3) == set()
+
+
 def test_inside_distance_is_negative_outside_and_positive_inside() -> None:
     square = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
     assert inside_distance_m((0.5, 0.5), square) == pytest.approx(0.5)
