@@ -47,6 +47,10 @@ IntArray = npt.NDArray[np.int64]
 
 #: The id of the shelf (boards and panels) in contacts; box ids are positive.
 SHELF = 0
+#: The onset (s) of an edge to a box knocked over by a falling one: later than a
+#: loss of support (``plan.graph.DIRECT_ONSET_S``, 0.10 s; a box hit by one falling
+#: 10 cm moves after 0.14 s), so that a cycle such an edge closes is cut.
+KNOCK_ONSET_S = 0.15
 #: Points this close outside a polygon count as on it (floating-point residue).
 _EPS_M = 1e-7
 #: A load split whose moment residual (m, per unit load) is this small is exact.
@@ -79,6 +83,10 @@ class StaticsConfig:
     #: it) is knocked over, with the tower under and on it, when a box falls off or
     #: onto it.
     slender: float = 3.0
+    #: Take slender towers to be knocked over by falling boxes (:meth:`StaticModel.
+    #: knocked`). Off: on the plan benchmark it found the missed edges of four stacks
+    #: but added about 700 edges the simulation does not have (docs/planning.md).
+    knock_towers: bool = False
 
     def __post_init__(self) -> None:
         for name in (
@@ -794,6 +802,46 @@ class StaticModel:
                     best = (d, c.a)
         return None if best is None else best[1]
 
+    def knocked(self, box_id: int, falls: set[int]) -> set[int]:
+        """Slender towers a falling box knocks over when ``box_id`` goes (cautious).
+
+        A box that tips off a standing box pivots on its edge, and the boxes that rested
+        on the removed one drop onto the box under it; statics see neither load. A
+        standing box hit so (one it rested on, or the one under the removed box) that is
+        more slender than ``slender`` falls with its tower: the boxes under it down to
+        the one on the board (which stays) and everything they carry. Repeated for the
+        boxes that falls. Knock-ons never act in a dependants-first order (the falling
+        boxes go first), which is why their edges get :data:`KNOCK_ONSET_S`.
+        """
+        if not self.config.knock_towers:
+            return set()
+        if not hasattr(self, "_slender"):
+            self._slender = self.slenderness()
+        present = self.modelled_ids() - self.unbalanced - {box_id} - falls
+        under: dict[int, set[int]] = {i: set() for i in self.bodies}
+        for c in self.contacts:
+            if c.kind == "stack":
+                under[c.b].add(c.a)
+        dropped = bool(self.above[box_id] & falls)  # boxes on it drop onto what was under it
+        left = present
+        hit = {i for i in left if self.above[i] & falls}
+        if dropped:
+            hit |= under[box_id] & left
+        new: set[int] = set()
+        for i in sorted(hit):
+            if self._slender[i] <= self.config.slender:
+                continue
+            tower, todo = {i}, [i]
+            while todo:  # down to the box on the board
+                for j in under[todo.pop()] & left:
+                    if under[j] and j not in tower:
+                        tower.add(j)
+                        todo.append(j)
+            for j in list(tower):
+                tower |= self._carried(j, left)
+            new |= tower
+        return new
+
     # --- shape of the stack ---------------------------------------------------------
     def slenderness(self) -> dict[int, float]:
         """Height of each box's top above its board over the narrowest base under it."""
@@ -870,7 +918,10 @@ def _candidate_pairs(
 
 
 def static_dependencies(model: StaticModel) -> dict[tuple[int, int], float]:
-    """Edges (removed, fallen) of every modelled removal, plus unmodelled boxes' edges.
+    """Edges (removed, fallen) -> onset (s) of every modelled removal, and unmodelled boxes'.
+
+    Boxes that lose their support start at once (0 s); slender towers knocked over by
+    the falling boxes (:meth:`StaticModel.knocked`) at :data:`KNOCK_ONSET_S`.
 
     A tilted box, or one the model cannot balance in the settled state, is taken to
     fall when anything it touches goes (cautious); its own removal is judged on the
@@ -880,8 +931,11 @@ def static_dependencies(model: StaticModel) -> dict[tuple[int, int], float]:
     for b in sorted(model.bodies):
         if not model.touching[b]:
             continue
-        for f in model.removal(b):
+        falls = model.removal(b)
+        for f in falls:
             edges[(b, f)] = 0.0
+        for f in model.knocked(b, falls):
+            edges[(b, f)] = KNOCK_ONSET_S
     for t in model.tilted | model.unbalanced:
         for other in model.touching[t]:
             edges[(other, t)] = 0.0

@@ -231,6 +231,21 @@ def test_a_box_in_a_hairline_balance_at_rest_is_not_blamed_on_other_removals() -
     assert m.removal(3) == set()
 
 
+def test_a_slender_column_a_falling_box_drops_onto_is_knocked_over_when_asked() -> None:
+    # Seeds 2060 and 2061: removing a box from the middle of a slender column drops
+    # the boxes above it onto the box under it, and the twin's column falls.
+    column = [
+        Box(id=k, size=(0.12, 0.2, 0.15), position=(0.3, 0.1, 0.075 + 0.15 * (k - 1)))
+        for k in range(1, 6)
+    ]
+    scene = Scene(shelf=Shelf(), boxes=tuple(column))
+    cautious = StaticModel(scene.shelf, bodies_of_scene(scene), StaticsConfig(knock_towers=True))
+    assert cautious.removal(4) == {5}
+    assert cautious.knocked(4, {5}) == {2, 3}  # box 1, on the board, stays
+    assert static_dependencies(cautious)[(4, 3)] > 0.10  # a late onset: cut in cycles
+    assert model(*column).knocked(4, {5}) == set()  # off by default
+
+
 def test_inside_distance_is_negative_outside_and_positive_inside() -> None:
     square = [(0.0, 0.0), (1.0, 0.0), (1.0, 1.0), (0.0, 1.0)]
     assert inside_distance_m((0.5, 0.5), square) == pytest.approx(0.5)
