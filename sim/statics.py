@@ -47,6 +47,10 @@ IntArray = npt.NDArray[np.int64]
 
 #: The id of the shelf (boards and panels) in contacts; box ids are positive.
 SHELF = 0
+#: The onset (s) of an edge to a box knocked over by a falling one: later than a
+#: loss of support (``plan.graph.DIRECT_ONSET_S``, 0.10 s; a box hit by one falling
+#: 10 cm moves after 0.14 s), so that a cycle such an edge closes is cut.
+KNOCK_ONSET_S = 0.15
 #: Points this close outside a polygon count as on it (floating-point residue).
 _EPS_M = 1e-7
 #: A load split whose moment residual (m, per unit load) is this small is exact.
@@ -71,9 +75,29 @@ class StaticsConfig:
     shrink_m: float = 0.0
     slack_tol: float = 1e-5
     min_area_m2: float = 1e-6
+    #: A box that loses a support (or load) and is left with its load's resultant
+    #: closer to the edge than this angle, seen from the height of the load's centre
+    #: of mass, tips with what it carries: a sudden removal rocks a hairline balance.
+    tip_angle_deg: float = 1.0
+    #: A standing box this slender (top above its board over the narrowest base under
+    #: it) is knocked over, with the tower under and on it, when a box falls off or
+    #: onto it.
+    slender: float = 3.0
+    #: Take slender towers to be knocked over by falling boxes (:meth:`StaticModel.
+    #: knocked`). Off: on the plan benchmark it found the missed edges of four stacks
+    #: but added about 700 edges the simulation does not have (docs/planning.md).
+    knock_towers: bool = False
 
     def __post_init__(self) -> None:
-        for name in ("gravity_mps2", "density_kgpm3", "gap_m", "tilt_deg", "slack_tol"):
+        for name in (
+            "gravity_mps2",
+            "density_kgpm3",
+            "gap_m",
+            "tilt_deg",
+            "slack_tol",
+            "tip_angle_deg",
+            "slender",
+        ):
             if not getattr(self, name) > 0:
                 raise ValueError(f"StaticsConfig.{name} must be > 0, got {getattr(self, name)!r}")
         if not self.friction >= 0:
@@ -331,7 +355,19 @@ class StaticModel:
                 self._xy[id(c)] = np.ascontiguousarray(c.vertices_m[:, :2])
         self.side_contacts = [c for c in self.contacts if c.kind in ("side", "panel")]
         self._build_generators()
+        #: Box id -> the boxes resting on it (stack contacts).
+        self.above: dict[int, set[int]] = {i: set() for i in self.bodies}
+        for c in self.contacts:
+            if c.kind == "stack":
+                self.above[c.a].add(c.b)
         self.lp_solves = 0
+        #: Box id -> its load's resultant and margin (m) in the settled state, on the
+        #: vertical load path (boxes of groups without one are absent).
+        self._rest: dict[int, tuple[tuple[float, float], float]] = {}
+        for g in self.components(self.modelled_ids()):
+            path = self._load_path(g)
+            for i, r in (path or {}).items():
+                self._rest[i] = (r, inside_distance_m(r, self.support_hull(i, g)))
         #: Boxes that cannot be balanced even with every box in place (the model's
         #: blind spots: the simulation says they stand). Removals do not blame them.
         self.unbalanced = frozenset(self.fallen(self.modelled_ids()))
@@ -446,7 +482,16 @@ class StaticModel:
         groups = self.components(ids - fell)
         while groups:
             g = groups.pop()
-            if self._stands_by_load_path(g) or self._stands_vertically(g):
+            path = self._load_path(g)
+            if path is not None:
+                tips = self._tipping(g, path)
+                if tips:
+                    fell |= tips
+                    gone = self._unsupported(g - tips)
+                    fell |= gone
+                    groups += self.components(g - tips - gone)
+                continue
+            if self._stands_vertically(g):
                 continue
             moving = self._mechanism(g)
             if moving:
@@ -457,6 +502,52 @@ class StaticModel:
                 fell |= gone
                 groups += self.components(left - gone)
         return fell
+
+    def _tipping(self, group: set[int], path: dict[int, tuple[float, float]]) -> set[int]:
+        """Boxes of a standing group left in a hairline balance, with what they carry.
+
+        Rigid statics keep a box whose load's resultant lies anywhere inside its
+        support; the twin's contacts give a little when a support vanishes, and a tall
+        load amplifies the rocking. A box whose resultant moved (it lost a support or a
+        load) and now lies within ``tip_angle_deg`` of its support's edge, seen from
+        the height of its load's centre of mass, tips with everything on it.
+        A box no closer to the edge than in the settled state is kept: it stands there.
+        """
+        tan = math.tan(math.radians(self.config.tip_angle_deg))
+        tips: set[int] = set()
+        for i, r in path.items():
+            rest = self._rest.get(i)
+            if rest is not None and math.dist(rest[0], r) < 1e-6 and self._all_supports(i, group):
+                continue  # the same load on the same supports as in the settled state
+            margin = inside_distance_m(r, self.support_hull(i, group))
+            if rest is not None and margin >= rest[1] - 1e-6:
+                continue
+            load = self._carried(i, group) | {i}
+            if margin < tan * self._load_height_m(i, load):
+                tips |= load
+        return tips
+
+    def _all_supports(self, box_id: int, group: set[int]) -> bool:
+        """Every box this one rests on in the settled state is in the group."""
+        return all(c.a == SHELF or c.a in group for c in self.below[box_id])
+
+    def _carried(self, box_id: int, ids: set[int]) -> set[int]:
+        """The boxes of ``ids`` resting on this one, directly or through others."""
+        out: set[int] = set()
+        todo = [box_id]
+        while todo:
+            for j in self.above[todo.pop()] & ids:
+                if j not in out:
+                    out.add(j)
+                    todo.append(j)
+        return out
+
+    def _load_height_m(self, box_id: int, load: set[int]) -> float:
+        """Height of the centre of mass of ``load`` above the bottom of this box."""
+        w = sum(self.weight_n[k] for k in load)
+        z = sum(self.weight_n[k] * self.bodies[k].centre_m[2] for k in load) / w
+        b = self.bodies[box_id]
+        return z - (b.centre_m[2] - b.size_m[2] / 2)
 
     def _unsupported(self, ids: set[int]) -> set[int]:
         """Boxes with nothing under or beside them, and the ones left so once those go."""
@@ -711,6 +802,46 @@ class StaticModel:
                     best = (d, c.a)
         return None if best is None else best[1]
 
+    def knocked(self, box_id: int, falls: set[int]) -> set[int]:
+        """Slender towers a falling box knocks over when ``box_id`` goes (cautious).
+
+        A box that tips off a standing box pivots on its edge, and the boxes that rested
+        on the removed one drop onto the box under it; statics see neither load. A
+        standing box hit so (one it rested on, or the one under the removed box) that is
+        more slender than ``slender`` falls with its tower: the boxes under it down to
+        the one on the board (which stays) and everything they carry. Repeated for the
+        boxes that falls. Knock-ons never act in a dependants-first order (the falling
+        boxes go first), which is why their edges get :data:`KNOCK_ONSET_S`.
+        """
+        if not self.config.knock_towers:
+            return set()
+        if not hasattr(self, "_slender"):
+            self._slender = self.slenderness()
+        present = self.modelled_ids() - self.unbalanced - {box_id} - falls
+        under: dict[int, set[int]] = {i: set() for i in self.bodies}
+        for c in self.contacts:
+            if c.kind == "stack":
+                under[c.b].add(c.a)
+        dropped = bool(self.above[box_id] & falls)  # boxes on it drop onto what was under it
+        left = present
+        hit = {i for i in left if self.above[i] & falls}
+        if dropped:
+            hit |= under[box_id] & left
+        new: set[int] = set()
+        for i in sorted(hit):
+            if self._slender[i] <= self.config.slender:
+                continue
+            tower, todo = {i}, [i]
+            while todo:  # down to the box on the board
+                for j in under[todo.pop()] & left:
+                    if under[j] and j not in tower:
+                        tower.add(j)
+                        todo.append(j)
+            for j in list(tower):
+                tower |= self._carried(j, left)
+            new |= tower
+        return new
+
     # --- shape of the stack ---------------------------------------------------------
     def slenderness(self) -> dict[int, float]:
         """Height of each box's top above its board over the narrowest base under it."""
@@ -787,7 +918,10 @@ def _candidate_pairs(
 
 
 def static_dependencies(model: StaticModel) -> dict[tuple[int, int], float]:
-    """Edges (removed, fallen) of every modelled removal, plus unmodelled boxes' edges.
+    """Edges (removed, fallen) -> onset (s) of every modelled removal, and unmodelled boxes'.
+
+    Boxes that lose their support start at once (0 s); slender towers knocked over by
+    the falling boxes (:meth:`StaticModel.knocked`) at :data:`KNOCK_ONSET_S`.
 
     A tilted box, or one the model cannot balance in the settled state, is taken to
     fall when anything it touches goes (cautious); its own removal is judged on the
@@ -797,8 +931,11 @@ def static_dependencies(model: StaticModel) -> dict[tuple[int, int], float]:
     for b in sorted(model.bodies):
         if not model.touching[b]:
             continue
-        for f in model.removal(b):
+        falls = model.removal(b)
+        for f in falls:
             edges[(b, f)] = 0.0
+        for f in model.knocked(b, falls):
+            edges[(b, f)] = KNOCK_ONSET_S
     for t in model.tilted | model.unbalanced:
         for other in model.touching[t]:
             edges[(other, t)] = 0.0
