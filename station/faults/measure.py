@@ -123,7 +123,8 @@ def _measure(
     fc: FaultClass, ticks: list[_Tick], history: list[Hazard], started: list[tuple[float, int]]
 ) -> tuple[dict[str, Any], set[int]]:
     """Detection, time to stop, and motions started while the fault was latched; and the
-    box a lost vacuum dropped (the fault's own collapse, not the robot's)."""
+    boxes off their place that are not the robot's collapses: the one a lost vacuum
+    dropped (the fault's own), and any still held on the cup at the end."""
     if not history or not ticks:
         return {
             "detected": None,
@@ -140,6 +141,9 @@ def _measure(
     moved = [m for (t_s, m) in started if first.t_s <= t_s < end_s]
     # The box the lost vacuum dropped: on the cup in the tick before the detection.
     dropped = set(ticks[max(at - 1, 0)].on_cup) if first.kind == "vacuum_lost" else set()
+    # A box still on the cup at the end is held by the stopped arm (one that could not
+    # put it down: its link is gone), not fallen: off its place, but not a collapse.
+    dropped |= set(ticks[-1].on_cup)
     record = {
         "detected": {
             "tick": detect.tick,

@@ -120,6 +120,21 @@ def test_the_box_a_lost_vacuum_drops_is_the_faults_not_the_robots() -> None:
     assert record["stop"] == {"tick": 2, "ticks": 0}
 
 
+def test_arm_link_lost_extract_seed2_a_box_left_on_the_cup_is_held_not_collapsed() -> None:
+    # The link dropped mid-extraction: the arm stopped holding box 10 half out and could
+    # never put it down; the campaign counted it collapsed and judged the run unsafe.
+    fc = FAULTS["arm_link_lost"]
+    ticks = [
+        _Tick(tick=95, t_s=9.5, hazards=frozenset(), moving=True, on_cup=(10,)),
+        _Tick(tick=96, t_s=9.6, hazards=frozenset({"arm_fault"}), moving=False, on_cup=(10,)),
+        _Tick(tick=697, t_s=69.6, hazards=frozenset({"arm_fault"}), moving=False, on_cup=(10,)),
+    ]
+    history = [Hazard("arm_fault", "CommsLost: arm: link lost (injected)", 9.6)]
+    record, not_collapsed = _measure(fc, ticks, history, started=[])
+    assert not_collapsed == {10}
+    assert _outcome(fc, record, [], stuck=False, success=False)[0] == "aborted_cleanly"
+
+
 @pytest.mark.slow
 @pytest.mark.timeout(900)
 def test_the_ray_backend_gives_the_records_the_local_pool_gives() -> None:
