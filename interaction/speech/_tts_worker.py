@@ -20,6 +20,13 @@ from pathlib import Path
 
 from interaction.priority import lower_this_thread
 
+#: Syntheses of one request that wrote only a WAV header before it is given up:
+#: pyttsx3's espeak driver writes the file when espeak reports the message done,
+#: before it adds the samples of that same callback, so a short word whose samples
+#: all come in the last callback is saved empty now and then (seen in a fresh-clone
+#: test run on "resume").
+TRIES = 3
+
 
 def main() -> int:
     lower_this_thread()  # synthesis is background work (before any thread starts)
@@ -51,11 +58,14 @@ def main() -> int:
             # printed and the utterance never finishes: find an unwritable path first.
             with out.open("wb"):
                 pass
-            finished.clear()
-            engine.save_to_file(text, str(out))
-            engine.runAndWait()
-            done = finished.wait(wait_s)
-            ok = done and out.is_file() and out.stat().st_size > 44
+            for _ in range(TRIES):
+                finished.clear()
+                engine.save_to_file(text, str(out))
+                engine.runAndWait()
+                done = finished.wait(wait_s)
+                ok = done and out.is_file() and out.stat().st_size > 44
+                if ok or not done:
+                    break
             error = "no audio written" if done else f"synthesis not finished after {wait_s} s"
             reply = {"ok": ok, "error": None if ok else error}
         except (KeyError, ValueError, OSError, RuntimeError) as e:
