@@ -476,7 +476,8 @@ class PlanTask(CellBehaviour):
             goal = self._relocate(goal, scene)
         self.empty = goal.target is not None and goal.target not in scene.ids()
         self.bb.scene_fresh = False
-        self.moved = _lookalikes_elsewhere(goal, scene) if self.empty else []
+        tol_m = self.cell.config.verify_tolerance_m
+        self.moved = _lookalikes_elsewhere(goal, scene, tol_m) if self.empty else []
         if self.empty:
             return
         cfg = self.cell.config
@@ -646,18 +647,17 @@ class Allocate(CellBehaviour):
         return Status.RUNNING
 
 
-#: How far a box may be from where it was seen and still be the box seen there, m.
-_SAME_PLACE_M = 0.05
 #: How much a lookalike's sorted sizes may differ from the target's (a fallen box is
 #: seen from another side, and a tilted one measured less well).
 _SIZE_TOLERANCE = 0.3
 
 
-def _lookalikes_elsewhere(goal: Goal, scene: Scene) -> list[int]:
+def _lookalikes_elsewhere(goal: Goal, scene: Scene, same_place_m: float) -> list[int]:
     """Boxes of the target's colour, label and size that were not on the shelf, where
     they stand now, when the request was grounded: where the target may have gone
     (dropped from the cup, knocked over, put back elsewhere). A target that vanished
-    with such a box on the shelf is not known to be gone.
+    with such a box on the shelf is not known to be gone. A box within
+    ``same_place_m`` of where it was (the cell's ``verify_tolerance_m``) has not moved.
     """
     was, before = goal.seen_as, goal.seen_in
     if was is None or before is None:
@@ -666,7 +666,7 @@ def _lookalikes_elsewhere(goal: Goal, scene: Scene) -> list[int]:
 
     def unchanged(b: Box) -> bool:
         old = known.get(b.id)
-        return old is not None and math.dist(old.position, b.position) <= _SAME_PLACE_M
+        return old is not None and math.dist(old.position, b.position) <= same_place_m
 
     return [b.id for b in scene.boxes if _looks_alike(b, was) and not unchanged(b)]
 
