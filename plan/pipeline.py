@@ -21,9 +21,9 @@ from plan.graph import (
     paper_allocation,
     paper_support_candidates,
     removal_set,
-    safe_sequence,
     top_first,
 )
+from plan.holds import HeldOrder, assign_holders, order_with_holds, window
 from plan.schedule import (
     Schedule,
     ScheduleConfig,
@@ -128,7 +128,9 @@ def plan_target(scene: Scene, target: int, config: PlanConfig | None = None) -> 
     cfg = config or PlanConfig()
     t0 = time.perf_counter()
     brg = measure(scene, cfg.brg)
-    sequence = safe_sequence(brg.graph, target, top_first(scene))
+    nodes = removal_set(brg.graph, target) | {target}
+    held = order_with_holds(scene, brg.graph, nodes, top_first(scene), cfg.brg)
+    sequence = list(held.order)
     paper = paper_support_candidates(brg.graph, target, cfg.support_k)
     related = removal_set(brg.graph, target)
     direct = sorted(set(brg.graph.successors(target)))
@@ -138,6 +140,7 @@ def plan_target(scene: Scene, target: int, config: PlanConfig | None = None) -> 
         "target": target,
         "dependencies": {str(b): list(d) for b, d in brg.result.dependencies.items()},
         "sequence": sequence,
+        "holds": [h.to_json() for h in held.holds],
         "support_candidates": list(choice.ranked[: cfg.support_k]),
         "paper_support_candidates": paper,
         "support_displacement_m": {str(c): d for c, d in choice.displacement_m.items()},
@@ -160,6 +163,9 @@ class Clearing:
     human_only: Schedule
     ideal_s: float
     brg: Brg
+    #: The order with its holds (boxes that hold each other up), and who holds each.
+    held: HeldOrder
+    holders: dict[int, str]
     #: The time model the schedules were made with: seconds per box, per agent.
     robot_s: dict[int, float]
     human_s: dict[int, float]
@@ -181,22 +187,42 @@ class Clearing:
             ),
             "dependencies": {str(b): list(d) for b, d in self.brg.result.dependencies.items()},
             "knock_on_edges_cut": [list(e) for e in self.brg.cut_edges],
+            "holds": [
+                {**h.to_json(), "holder": self.holders[h.box], "window": list(window(h, order))}
+                for h in self.held.holds
+                for order in ([t.box for t in self.schedule.tasks],)
+            ],
         }
 
 
 def plan_clearing(
-    scene: Scene, config: PlanConfig | None = None, brg: Brg | None = None
+    scene: Scene,
+    config: PlanConfig | None = None,
+    brg: Brg | None = None,
+    *,
+    holder: str = "robot",
 ) -> Clearing:
-    """Clear the shelf: order, our schedule, and the paper's, robot-only and human-only ones."""
+    """Clear the shelf: order, our schedule, and the paper's, robot-only and human-only ones.
+
+    Boxes that hold each other up get a hold (:mod:`plan.holds`), by ``holder`` where
+    it can. The single-agent comparisons use the same order and ignore that one agent
+    alone cannot hold one box and take another.
+    """
     cfg = config or PlanConfig()
     brg = brg or measure(scene, cfg.brg)
-    order = clearing_order(brg.graph, top_first(scene))
+    held = order_with_holds(scene, brg.graph, brg.graph.nodes, top_first(scene), cfg.brg)
+    graph, order = held.graph, list(held.order)
     robot_s = robot_times(scene, cfg.timing)
     human_s = {b.id: cfg.timing.human_extract_s for b in scene.boxes}
-    ours = schedule_clearing(brg.graph, scene, robot_s, human_s, cfg.schedule)
-    owner = paper_allocation(brg.graph, order)
+    ours = schedule_clearing(graph, scene, robot_s, human_s, cfg.schedule)
+    holders: dict[int, str] = {}
+    if held.holds:
+        ours, holders = _schedule_holds(
+            scene, held, ours, robot_s=robot_s, human_s=human_s, cfg=cfg, prefer=holder
+        )
+    owner = paper_allocation(graph, order)
     paper = schedule_fixed(
-        brg.graph,
+        graph,
         scene,
         owner=owner,
         order=order,
@@ -212,6 +238,50 @@ def plan_clearing(
         human_only=schedule_single(order, human_s, "human"),
         ideal_s=ideal_parallel_bound_s(robot_s, human_s),
         brg=brg,
+        held=held,
+        holders=holders,
         robot_s=dict(robot_s),
         human_s=human_s,
     )
+
+
+def _schedule_holds(
+    scene: Scene,
+    held: HeldOrder,
+    best: Schedule,
+    *,
+    robot_s: dict[int, float],
+    human_s: dict[int, float],
+    cfg: PlanConfig,
+    prefer: str,
+) -> tuple[Schedule, dict[int, str]]:
+    """The schedule again with each hold's window given to the agent not holding.
+
+    The best schedule's order is kept unless two windows overlap in it (then the
+    held order, whose windows never do). The holder's last box before a window must
+    be finished before the window opens (its hands go to the hold), and the holder
+    does nothing else until it takes the held box away.
+    """
+    order = [t.box for t in sorted(best.tasks, key=lambda t: (t.start_s, t.box))]
+    spans = [set(window(h, order)) | {h.box} for h in held.holds]
+    if any(a & b for i, a in enumerate(spans) for b in spans[i + 1 :]):
+        order = list(held.order)
+    owner = {t.box: t.agent for t in best.tasks}
+    seconds = {"robot": robot_s, "human": human_s}
+    owner, holders = assign_holders(order, owner, held.holds, seconds, prefer)
+    timed = held.graph.copy()
+    for h in held.holds:
+        first = window(h, order)[0]
+        before = [b for b in order[: order.index(first)] if owner[b] == holders[h.box]]
+        if before:
+            timed.add_edge(first, before[-1])  # the window opens after the holder's last box
+    fixed = schedule_fixed(
+        timed,
+        scene,
+        owner=owner,
+        order=order,
+        robot_s=robot_s,
+        human_s=human_s,
+        config=cfg.schedule,
+    )
+    return fixed, holders

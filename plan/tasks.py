@@ -19,7 +19,8 @@ from typing import Any
 import networkx as nx
 
 from core.scene import Scene
-from plan.graph import CycleError, PlanError, removal_set, safe_sequence, top_first
+from plan.graph import CycleError, PlanError, removal_set, top_first
+from plan.holds import HeldOrder, Hold, assign_holders, order_with_holds, window
 from plan.pipeline import Brg, PlanConfig, measure, plan_clearing
 from plan.schedule import Schedule, ScheduleError, side_by_side
 from plan.timing import robot_times
@@ -110,24 +111,34 @@ def _extract_steps(
     g: nx.DiGraph,
     order: list[int],
     owner: dict[int, str],
-    first_id: int = 0,
     *,
     also_after: dict[int, set[int]] | None = None,
+    holds: tuple[Hold, ...] = (),
 ) -> list[Step]:
     """Extraction steps in ``order``; each waits for the boxes it holds up (and for the
-    boxes in ``also_after``, by box)."""
-    ids = {b: first_id + i for i, b in enumerate(order)}
+    boxes in ``also_after``, by box). A held box gets a hold step by its owner just
+    before the first removal of its window; every box of the window, and the held box's
+    own removal (by the holder), wait for it."""
+    opens = {window(h, order)[0]: h for h in holds}
+    needs = {b: h.box for h in holds for b in (*window(h, order), h.box)}
+    seq: list[tuple[str, int]] = []
+    for b in order:
+        if b in opens:
+            seq.append(("hold", opens[b].box))
+        seq.append(("extract", b))
+    ids = {x: i for i, x in enumerate(seq)}
     extra = also_after or {}
-    return [
-        Step(
-            ids[b],
-            owner[b],
-            "extract",
-            b,
-            tuple(sorted(ids[s] for s in set(g.successors(b)) | extra.get(b, set()) if s in ids)),
-        )
-        for b in order
-    ]
+    steps = []
+    for (action, b), i in ids.items():
+        if action == "hold":
+            steps.append(Step(i, owner[b], "hold", b))
+            continue
+        boxes = set(g.successors(b)) | extra.get(b, set())
+        after = {ids[("extract", x)] for x in boxes if ("extract", x) in ids}
+        if b in needs:
+            after.add(ids[("hold", needs[b])])
+        steps.append(Step(i, owner[b], "extract", b, tuple(sorted(after))))
+    return steps
 
 
 def _schedule_order(scene: Scene, schedule: Schedule, min_gap_m: float) -> dict[int, set[int]]:
@@ -157,16 +168,26 @@ def _owner(boxes: list[int], robot_s: dict[int, float], person_only: bool) -> di
     return {b: "human" if math.isinf(robot_s[b]) else "robot" for b in boxes}
 
 
-def _why(g: nx.DiGraph, order: list[int]) -> str:
+_NOTHING_RESTS = "no box rests on another here, so any order is safe"
+
+
+def _why(g: nx.DiGraph, order: list[int], held: tuple[Hold, ...] = ()) -> str:
+    """Which boxes hold up which (the boxes of a held group hold each other up: said
+    apart, by :func:`_hold_why`)."""
+    group = {b: h.box for h in held for b in h.group}
     reasons = []
     for b in order:
-        holds = sorted(s for s in g.successors(b) if s in order)
+        holds = sorted(
+            s
+            for s in g.successors(b)
+            if s in order and (b not in group or group[b] != group.get(s))
+        )
         if holds:
             reasons.append(
                 f"box {b} holds up box{'es' if len(holds) > 1 else ''} {', '.join(map(str, holds))}"
             )
     if not reasons:
-        return "no box rests on another here, so any order is safe"
+        return _NOTHING_RESTS
     more = len(reasons) - 3
     said = "; ".join(reasons[:3]) + (f"; and {more} more like that" if more > 0 else "")
     return said + ", so those come off first"
@@ -176,24 +197,70 @@ def _edges(brg: Brg) -> tuple[tuple[int, int], ...]:
     return tuple(sorted((int(a), int(b)) for a, b in brg.graph.edges))
 
 
+def target_order(req: PlanRequest, brg: Brg) -> HeldOrder:
+    """The target's safe sequence, with the holds any boxes in it that hold each other
+    up need (see :mod:`plan.holds`)."""
+    assert req.target is not None
+    nodes = removal_set(brg.graph, req.target) | {req.target}
+    return order_with_holds(req.scene, brg.graph, nodes, top_first(req.scene), req.config.brg)
+
+
+def _need_both(held: HeldOrder, roles: str) -> None:
+    if held.holds and roles != "shared":
+        who = "robot" if roles == "robot" else "person"
+        raise CycleError(
+            f"{_hold_why(held.holds)}, and only the {who} works now: one hand holds while "
+            "another takes the boxes off"
+        )
+
+
 def plan_extract(req: PlanRequest, brg: Brg) -> ExecPlan:
     assert req.target is not None
-    order = safe_sequence(brg.graph, req.target, top_first(req.scene))
+    held = target_order(req, brg)
+    _need_both(held, req.roles)
+    order = list(held.order)
     # The robot takes the sequence, the person only what the arm cannot reach.
     robot_s = robot_times(req.scene, req.config.timing)
     owner = _owner(order, robot_s, person_only=req.roles == "human")
+    if held.holds:
+        human_s = dict.fromkeys(order, req.config.timing.human_extract_s)
+        seconds = {"robot": dict(robot_s), "human": human_s}
+        owner, _ = assign_holders(order, owner, held.holds, seconds, req.holder)
+    why = _why(held.graph, order, held.holds)
     return ExecPlan(
         kind="extract",
         target=req.target,
-        steps=tuple(_extract_steps(brg.graph, order, owner)),
+        steps=tuple(_extract_steps(held.graph, order, owner, holds=held.holds)),
         sequence=tuple(order),
+        support=tuple(h.box for h in held.holds),
         edges=_edges(brg),
-        why=_why(brg.graph, order),
+        why=_with_holds(why, held.holds, owner),
     )
 
 
+def _with_holds(why: str, holds: tuple[Hold, ...], owner: dict[int, str]) -> str:
+    if not holds:
+        return why
+    said = _hold_why(holds, owner)
+    return said if why == _NOTHING_RESTS else f"{said}; {why}"
+
+
+def _hold_why(holds: tuple[Hold, ...], owner: dict[int, str] | None = None) -> str:
+    """Why the plan holds boxes (and who holds them, when ``owner`` is known)."""
+    parts = []
+    for h in holds:
+        group = ", ".join(map(str, h.group))
+        said = f"boxes {group} hold each other up"
+        if owner is not None:
+            who = "I hold" if owner[h.box] == "robot" else "you hold"
+            said += f", so {who} box {h.box} while the others come off"
+        parts.append(said)
+    return "; ".join(parts)
+
+
 def plan_clear(req: PlanRequest, brg: Brg) -> ExecPlan:
-    clearing = plan_clearing(req.scene, req.config, brg)
+    clearing = plan_clearing(req.scene, req.config, brg, holder=req.holder)
+    _need_both(clearing.held, req.roles)
     chosen: Schedule = {
         "shared": clearing.schedule,
         "robot": clearing.robot_only,
@@ -203,17 +270,21 @@ def plan_clear(req: PlanRequest, brg: Brg) -> ExecPlan:
     order = [t.box for t in tasks]
     owner = {t.box: t.agent for t in tasks}
     crossing = _schedule_order(req.scene, chosen, req.config.schedule.min_gap_m)
+    graph, holds = clearing.held.graph, clearing.held.holds
+    steps = _extract_steps(graph, order, owner, also_after=crossing, holds=holds)
+    why = _why(graph, clearing.sequence, holds)
     return ExecPlan(
         kind="clear",
         target=None,
-        steps=tuple(_extract_steps(brg.graph, order, owner, also_after=crossing)),
+        steps=tuple(steps),
         sequence=tuple(clearing.sequence),
+        support=tuple(h.box for h in holds),
         edges=_edges(brg),
         schedule=tuple(t.to_json() for t in tasks),
         makespan_s=chosen.makespan_s,
         robot_only_s=clearing.robot_only.makespan_s,
         human_only_s=clearing.human_only.makespan_s,
-        why=_why(brg.graph, clearing.sequence),
+        why=_with_holds(why, holds, owner),
     )
 
 
@@ -249,6 +320,8 @@ def plan_assist(req: PlanRequest, brg: Brg) -> ExecPlan:
         if moved <= req.config.brg.move_threshold_m:
             return _assist_steps(req, brg, support, moved)
     plan = plan_extract(req, brg)
+    if plan.support:  # boxes that hold each other up: the extraction has its own holds
+        return replace(plan, kind="assist")
     why = "no single hold keeps the shelf still, so I take the boxes above it off first"
     return replace(plan, kind="assist", why=why)
 

@@ -271,15 +271,23 @@ class Twin:
         return self._run({box_id}, duration_s, True, 0.0)
 
     def execute(
-        self, box_id: int, *, extract: bool, max_s: float, threshold_m: float = 0.01
+        self,
+        box_id: int,
+        *,
+        extract: bool,
+        max_s: float,
+        threshold_m: float = 0.01,
+        hold: int | None = None,
     ) -> Outcome:
         """Take the box away for real, from the current state (to execute a sequence).
 
-        Displacements are measured from where the boxes were just before.
+        Displacements are measured from where the boxes were just before. ``hold``: a
+        box held where it is meanwhile (pinned again at each call, where the last one
+        left it: a hold kept over several removals).
         """
         self.rest = {i: np.asarray(self.world.pose(i).position_m) for i in self.world.box_ids()}
         return self._intervene(
-            box_id, extract=extract, max_s=max_s, threshold_m=threshold_m, delete=True
+            box_id, extract=extract, max_s=max_s, threshold_m=threshold_m, delete=True, hold=hold
         )
 
     def _intervene(

@@ -14,7 +14,8 @@ from tqdm import tqdm
 
 from core.repair import repair_scene
 from core.scene import Scene, SceneError
-from plan.graph import PlanError, clearing_order, top_first
+from plan.graph import PlanError, top_first
+from plan.holds import order_with_holds, window
 from plan.optimal import optimal_schedule
 from plan.pipeline import Brg, Clearing, PlanConfig, measure, plan_clearing
 from sim.brg import MODES, BrgConfig, BrgResult, compute_brg
@@ -286,19 +287,32 @@ def _execute_one(job: tuple[int, str, str]) -> dict[str, Any]:
     cfg = replace(BrgConfig(mode=mode), workers=1)
     try:
         brg = measure(scene, cfg)
-        order = clearing_order(brg.graph, top_first(scene))
+        held = order_with_holds(scene, brg.graph, brg.graph.nodes, top_first(scene), cfg)
     except (PlanError, SceneError) as e:  # no plan: nothing is executed, and it is reported
         return {"seed": seed, "boxes": n, "removals": 0, "incidents": [], "no_plan": str(e)}
+    order = list(held.order)
+    # Each held box is held from its window's first removal until it is taken itself.
+    hold_of = {b: h.box for h in held.holds for b in window(h, order)}
     incidents = []
     with Twin(scene, cfg.twin) as truth:
         for step, box in enumerate(order):
             out = truth.execute(
-                box, extract=removal == "extract", max_s=cfg.max_s, threshold_m=cfg.move_threshold_m
+                box,
+                extract=removal == "extract",
+                max_s=cfg.max_s,
+                threshold_m=cfg.move_threshold_m,
+                hold=hold_of.get(box),
             )
             moved = out.moved(cfg.move_threshold_m)
             if moved:
                 incidents.append({"step": step, "removed": box, "moved": moved})
-    return {"seed": seed, "boxes": n, "removals": len(order), "incidents": incidents}
+    return {
+        "seed": seed,
+        "boxes": n,
+        "removals": len(order),
+        "incidents": incidents,
+        "holds": [h.to_json() for h in held.holds],
+    }
 
 
 def bench_collapses(
@@ -338,6 +352,7 @@ def bench_collapses(
     return {
         "stacks": stacks,
         "no_plan": no_plan,
+        "with_holds": [{"seed": r["seed"], "holds": r["holds"]} for r in results if r.get("holds")],
         "removal": removal,
         "mode": mode,
         "removals": sum(r["removals"] for r in results),

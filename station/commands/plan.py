@@ -88,7 +88,9 @@ def run_plan(args: argparse.Namespace) -> dict[str, Any]:
     if not args.json:
         print(f"target: box {result['target']}")
         first = result["sequence"][:-1] or "nothing"
-        print(f"remove first, in this order: {first}, then box {args.target}")
+        print(f"remove first, in this order: {first}, then box {result['sequence'][-1]}")
+        for h in result["holds"]:
+            print(f"hold box {h['box']} while the rest of boxes {h['group']} come off")
         print(f"support candidates (simulated holds): {result['support_candidates']}")
         print(f"support candidates (paper's Algorithm 4): {result['paper_support_candidates']}")
         print(
@@ -99,6 +101,9 @@ def run_plan(args: argparse.Namespace) -> dict[str, Any]:
 
 def _print_clearing(r: dict[str, Any]) -> None:
     print(f"clearing order: {r['sequence']}")
+    for h in r["holds"]:
+        who = "the robot" if h["holder"] == "robot" else "the person"
+        print(f"{who} holds box {h['box']} while boxes {h['window']} come off")
     print(f"robot: {r['robot_tasks']}")
     print(f"person: {r['human_tasks']}")
     print(f"makespan {r['makespan_s']:.1f} s")
@@ -152,7 +157,8 @@ def run_bench_collapses(args: argparse.Namespace) -> dict[str, Any]:
         print(
             f"{result['stacks']} stacks, {result['removals']} removals ({args.removal}): "
             f"{result['collapses']} collapses in {result['stacks_with_collapse']} stacks, "
-            f"{len(result['no_plan'])} stacks without a plan"
+            f"{len(result['no_plan'])} stacks without a plan, "
+            f"{len(result['with_holds'])} cleared with a hold"
         )
     return result
 

@@ -19,12 +19,13 @@ from bt.safety import HazardLatched, ReadInputs, SafeStop, guard
 from bt.steps import PersonPutsAway
 from core.scene import Box, Scene
 from hal.factory import RigConfig, create_rig
-from hal.sim.operator import SimOperator
+from hal.sim.operator import PersonScript, SimOperator
 from hal.types import ActKind
 from perception.perceive import Perceiver
 from plan.tasks import ExecPlan, Step
 from sim.generator import generate_scene
-from station.scenarios import make_scenario, run_scenario
+from station.scenarios import Scenario, make_scenario, run_scenario
+from tests.plan.test_holds import LEVER
 
 
 @pytest.fixture
@@ -401,3 +402,20 @@ def test_an_injected_late_tick_lets_the_world_run_on_once(cell: Cell) -> None:
     runner.run(lambda: runner.stats.ticks >= 6, max_s=10)
     gaps = [round(b - a, 3) for a, b in itertools.pairwise([t0, *seen])]
     assert gaps == [0.0, 0.1, 0.1, 0.6, 0.1, 0.1]
+
+
+@pytest.mark.parametrize("kind", ["extract", "clear"])
+def test_boxes_that_hold_each_other_up_are_done_with_a_hold(
+    kind: str, perceiver: Perceiver
+) -> None:
+    # The lever: box 2 rests on box 1 with its centre beyond box 1's edge, kept up by
+    # box 3 standing on its far end. No order without a hold is collapse-free.
+    target = 2 if kind == "extract" else None
+    request = "the blue box" if kind == "extract" else "clear the shelf"
+    script = PersonScript(request=request, target=target, resume_after_s=5.0)
+    sc = Scenario(name=kind, seed=0, scene=LEVER, script=script, cell=CellConfig(), target=target)
+    r = run_scenario(sc, perceiver=perceiver, max_s=300)
+    assert r.success, (r.reason, r.said)
+    assert r.collapses == 0
+    assert any("I will hold box" in t and "hold each other up" in t for t in r.said), r.said
+    assert r.boxes["human"] >= 1  # the person took what the robot's hold kept up

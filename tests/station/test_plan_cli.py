@@ -72,3 +72,24 @@ def test_an_unknown_target_names_the_boxes(tmp_path: Path) -> None:
     r = _run("plan", str(_column(tmp_path)), "--target", "9")
     assert r.returncode == 2
     assert "no box 9" in r.stderr
+
+
+def test_boxes_that_hold_each_other_up_get_a_plan_with_a_hold(tmp_path: Path) -> None:
+    # A lever on box 1, balanced by box 3 standing on its far end: each holds the other up.
+    scene = Scene(
+        boxes=(
+            Box(id=1, size=(0.2, 0.2, 0.2), position=(0.3, 0.1, 0.1)),
+            Box(id=2, size=(0.36, 0.2, 0.04), position=(0.46, 0.1, 0.22)),
+            Box(id=3, size=(0.16, 0.2, 0.30), position=(0.34, 0.1, 0.39)),
+        )
+    ).save(tmp_path / "lever.json")
+    r = _run("plan", str(scene), "--target", "2", "--json")
+    assert r.returncode == 0, r.stderr
+    out = json.loads(r.stdout)
+    (hold,) = out["holds"]
+    assert set(hold["group"]) == {2, 3}
+    assert set(out["sequence"]) == {2, 3}
+    assert out["sequence"][-1] == hold["box"]  # the holder takes the held box away last
+    r = _run("plan", str(scene), "--clear")
+    assert r.returncode == 0, r.stderr
+    assert "holds box" in r.stdout
