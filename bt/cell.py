@@ -19,6 +19,7 @@ import numpy as np
 from bt.commands import LoggedArm
 from bt.services import CameraStream, Hazards, MotionMonitor, Outbox, Workers
 from core.frames import Frame
+from core.scene import Box
 from hal.errors import ConfigError
 from hal.factory import Rig
 from hal.kinematics import Capsule, link_capsules
@@ -152,6 +153,9 @@ class Cell:
         #: The box the person holds for the robot (id, where on its face), kept across
         #: replans so that the person is asked to put it away.
         self.person_holding: tuple[int, tuple[float, float, float]] | None = None
+        #: Boxes the cup took only a part of (a second grip on the highest flat patch of
+        #: a face that was two boxes), as they were seen: what is left there is theirs.
+        self.part_taken: dict[int, Box] = {}
         #: Perceive with the geometric segmenter: the configured one's scene could not
         #: stand in the twin. The looks that check a plan use the segmenter whose scene
         #: it was made on; a scene that cannot stand switches again; a task's end resets.

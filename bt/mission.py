@@ -518,6 +518,16 @@ class PlanTask(CellBehaviour):
             for b in scene.boxes
             if was.front_overlap(b) > 0.5 and abs(b.extent_y()[0] - face_y) < 0.05
         ]
+        part = None if goal.target is None else self.cell.part_taken.get(goal.target)
+        if not same and part is not None:
+            # The cup took only the box on top of what was seen as the target: the box
+            # left inside that face is the rest of it.
+            face_y = part.extent_y()[0]
+            same = [
+                b.id
+                for b in scene.boxes
+                if b.front_overlap(part) > 0.8 and abs(b.extent_y()[0] - face_y) < 0.05
+            ]
         if len(same) != 1:
             return goal
         self.cell.say("renumbered", old=goal.target, new=same[0])
@@ -766,6 +776,7 @@ def finish_task(cell: Cell, goal: Goal, state: str, reason: str | None) -> None:
     )
     cell.outcome = {"state": state, "reason": reason, "t_s": cell.clock.now(), "goal": goal}
     cell.cross_check = False  # the next task starts with the configured segmenter
+    cell.part_taken.clear()
 
 
 def face_of(scene: Scene, box_id: int) -> tuple[float, float, float]:

@@ -12,21 +12,24 @@ mission plans again.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import py_trees
 from py_trees.common import Status
 
 from bt.base import CellBehaviour
 from bt.cell import Cell
-from bt.mission import PerceptionRun, face_of, publish_perception
+from bt.mission import Look, PerceptionRun, face_of, publish_perception
+from bt.services import Job
 from core.contacts import CONTACT_TOL_M, supports_of
-from core.scene import Scene
+from core.scene import Box, Scene
 from hal.errors import HalError
 from hal.types import OperatorState, PersonTask
+from perception.features import lab_image
+from perception.grip import GripPoint, grip_point
 from plan.schedule import side_by_side
 from plan.tasks import ExecPlan, Step
-from skills import BoxTarget, extract_skill, stabilise_skill
+from skills import BoxTarget, extract_skill, release_skill, stabilise_skill, stow_skill
 from skills import Status as SkillStatus
 from skills.base import Skill
 from skills.library import take_away_skill
@@ -43,6 +46,8 @@ class Board:
     holding: dict[str, int] = field(default_factory=dict)  # agent -> box
     #: Boxes of ``scene`` that perception inferred (not seen): where exactly is a guess.
     guessed: frozenset[int] = frozenset()
+    #: A robot's box the person was asked to take (the cup found no grip on it).
+    lent: int | None = None
 
 
 class StepBehaviour(CellBehaviour):
@@ -66,6 +71,8 @@ class StepBehaviour(CellBehaviour):
         self.t_start = 0.0
         self.last_look: Scene | None = None
         self.looks = 0
+        #: Who did the work (the robot's box can be handed to the person).
+        self.worker = step.agent
 
     # --- the lifecycle ---------------------------------------------------------
     def initialise(self) -> None:
@@ -125,6 +132,8 @@ class StepBehaviour(CellBehaviour):
         waiting = [s for s in self.step.after if s not in self.board.done]
         if waiting:
             return f"waiting for step {', '.join(map(str, waiting))}"
+        if self.step.agent == "human" and self.board.lent is not None:
+            return f"waiting: the person takes box {self.board.lent} for the robot"
         other = "human" if self.step.agent == "robot" else "robot"
         box = self.board.active.get(other)
         if box is not None and box in self.board.scene.ids():
@@ -146,7 +155,7 @@ class StepBehaviour(CellBehaviour):
             "/work",
             {
                 "t_s": self.now(),
-                "agent": self.step.agent,
+                "agent": self.worker,
                 "box": self.step.box,
                 "action": self.step.action,
                 "start_s": self.t_start,
@@ -222,16 +231,39 @@ def compare(
 
 
 class RobotStep(StepBehaviour):
-    """The robot extracts (or takes away the box it holds) or stabilises a box."""
+    """The robot extracts (or takes away the box it holds) or stabilises a box.
+
+    When the cup finds nothing to seal on (the face was measured wrong: two flush boxes
+    taken for one, a seam, a label), the robot backs off, looks again and tries once
+    more at the centre of the highest flat patch of the face (:mod:`perception.grip`);
+    when that fails too, it asks the person to take the box (an extraction) or fails
+    the step (a hold: the plan is made again).
+    """
+
+    def __init__(self, cell: Cell, step: Step, board: Board) -> None:
+        super().__init__(cell, step, board)
+        self.stage, self.retried = "skill", False
+        self.grip_job: Job | None = None
+        self.task: PersonTask | None = None
+        self.regrip_box: Box | None = None
 
     def begin(self) -> None:
+        self.stage, self.retried, self.worker = "skill", False, "robot"
+        self.grip_job, self.task = None, None
+        self._start_skill(self._target(self.board.scene.box(self.step.box)))
+
+    def _target(self, box: Box, face_m: tuple[float, float, float] | None = None) -> BoxTarget:
         cfg = self.cell.config.skills
         scene = self.board.scene
         # Anything within the lift above it would be pushed up: a box resting on it, or
         # one bridging a few mm above it.
         reach_m = cfg.motion.lift_m + CONTACT_TOL_M
         loaded = any(self.step.box in supports_of(b, scene, reach_m) for b in scene.boxes)
-        target = BoxTarget.of(scene.box(self.step.box), cfg.motion, loaded=loaded)
+        target = BoxTarget.of(box, cfg.motion, loaded=loaded)
+        return target if face_m is None else replace(target, face_m=face_m)
+
+    def _start_skill(self, target: BoxTarget) -> None:
+        cfg = self.cell.config.skills
         if self.step.action == "hold":
             self.skill = stabilise_skill(self.cell.fx, target, cfg)
         elif self.board.holding.get("robot") == self.step.box:
@@ -241,15 +273,150 @@ class RobotStep(StepBehaviour):
         self.skill.start()
 
     def progress(self) -> tuple[Status, str | None]:
+        if self.stage in ("skill", "back off"):
+            return self._poll_skill()
+        if self.stage == "look":
+            return self._poll_look()
+        if self.stage == "grip":
+            return self._poll_grip()
+        return self._poll_person()
+
+    def _poll_skill(self) -> tuple[Status, str | None]:
         assert self.skill is not None
         p = self.skill.poll()
         self.feedback_message = p.phase
         if p.status is SkillStatus.RUNNING:
             return Status.RUNNING, None
         if p.status is SkillStatus.FAILURE:
+            if self.stage == "skill" and p.cause == "no_grip":
+                return self._no_grip(p.reason)
             return Status.FAILURE, p.reason
+        if self.stage == "back off":
+            self.stage = "look"
+            self.run.start()
+            return Status.RUNNING, None
         _held(self.cell, self.board, "robot", self.step)
         return Status.SUCCESS, None
+
+    def _no_grip(self, reason: str | None) -> tuple[Status, str | None]:
+        """The cup found no grip: back off and look again (once), then the person."""
+        if not self.retried:
+            # Out of the camera's view: the arm in front of the face hides what to look at.
+            self.retried, self.stage = True, "back off"
+            self.cell.say("regrip", box=self.step.box)
+            self.skill = stow_skill(self.cell.fx, self.cell.config.skills)
+            self.skill.start()
+            return Status.RUNNING, None
+        return self._ask_person(reason)
+
+    def _ask_person(self, reason: str | None) -> tuple[Status, str | None]:
+        if self.step.action != "extract" or self.step.box in self.board.holding.values():
+            return Status.FAILURE, reason  # a hold the robot cannot make: plan again
+        self.stage = "ask"
+        self.skill = release_skill(self.cell.fx, self.cell.config.skills)
+        self.skill.start()  # out of the person's way
+        return Status.RUNNING, None
+
+    def _poll_look(self) -> tuple[Status, str | None]:
+        gone = self.board.removed
+        last = self.bb.scene.replace_boxes([b for b in self.bb.scene.boxes if b.id not in gone])
+        if not self.run.poll(last):
+            self.feedback_message = "looking again for a grip"
+            return Status.RUNNING, None
+        if self.run.error is not None or self.run.result is None:
+            return Status.FAILURE, f"no new look for a grip: {self.run.error}"
+        look = self.run.result
+        problem = compare(
+            self.board.scene,
+            look.perception.scene,
+            removed=self.board.removed,
+            busy=set(self.board.active.values()) | set(self.board.holding.values()),
+            tolerance_m=self.cell.config.verify_tolerance_m,
+            guessed=self.board.guessed,
+        )
+        if problem:
+            # The face was measured wrong, and the new look shows how: plan on it.
+            publish_perception(self.cell, look)
+            self.bb.scene = look.perception.scene
+            self.cell.say("replan", problem=problem)
+            return Status.FAILURE, f"the new look differs from the plan: {problem}"
+        box = look.perception.scene.box(self.step.box)
+        self.regrip_box = box
+        self.grip_job = self.cell.workers.submit(
+            "grip",
+            _grip_of,
+            look,
+            box,
+            self.cell.config.skills.cup_radius_m,
+            latency_s=self.cell.config.perceive_latency_s,
+        )
+        self.stage = "grip"
+        return Status.RUNNING, None
+
+    def _poll_grip(self) -> tuple[Status, str | None]:
+        assert self.grip_job is not None
+        if not self.grip_job.ready(self.now()):
+            self.feedback_message = "finding a flat spot to grip"
+            return Status.RUNNING, None
+        found: GripPoint | None = self.grip_job.result()
+        if found is None:
+            return self._ask_person(f"no flat spot on box {self.step.box} fits the cup")
+        assert self.regrip_box is not None
+        face = self.regrip_box.size[0] * self.regrip_box.size[2]
+        if found.patch_area_m2 < PART_OF_FACE * face:
+            # A seam split the face: the cup takes the box on top, the rest stays.
+            self.cell.part_taken[self.step.box] = self.regrip_box
+        self.stage = "skill"
+        self._start_skill(self._target(self.regrip_box, found.point_m))
+        return Status.RUNNING, None
+
+    def _poll_person(self) -> tuple[Status, str | None]:
+        """Back off, then ask the person to take the box, then wait for their answer."""
+        if self.stage == "ask":
+            assert self.skill is not None
+            p = self.skill.poll()
+            if p.status is SkillStatus.RUNNING:
+                return Status.RUNNING, None
+            op = self.cell.rig.operator
+            if op.state().task is not None or "human" in self.board.active:
+                self.feedback_message = "waiting for the person to be free"
+                return Status.RUNNING, None
+            self.cell.say("no_grip_ask", box=self.step.box)
+            self.task = op.give(
+                "extract", self.step.box, at_m=face_of(self.board.scene, self.step.box)
+            )
+            self.board.lent, self.stage, self.worker = self.step.box, "asked", "human"
+            return Status.RUNNING, None
+        assert self.task is not None
+        st = self.cell.rig.operator.state()
+        answer = st.answer_to(self.task.task_id)
+        if answer is None and st.task is not None and st.task.task_id == self.task.task_id:
+            self.feedback_message = f"the person takes box {self.step.box} for the robot"
+            return Status.RUNNING, None
+        self.board.lent = None
+        if answer is None or answer.outcome != "done":
+            box = self.step.box
+            return Status.FAILURE, f"the cup cannot grip box {box}, and the person did not take it"
+        return Status.SUCCESS, None
+
+    def terminate(self, new_status: Status) -> None:
+        if new_status is Status.INVALID:
+            if self.grip_job is not None:
+                self.grip_job.cancel()
+            if self.board.lent == self.step.box:
+                self.board.lent = None
+        super().terminate(new_status)
+
+
+#: A grip patch smaller than this fraction of the face it was found on is part of it.
+PART_OF_FACE = 0.6
+
+
+def _grip_of(look: Look, box: Box, cup_radius_m: float) -> GripPoint | None:
+    """The worker job: where the cup can seal on ``box`` in ``look`` (perception.grip)."""
+    return grip_point(
+        look.perception.points, lab_image(look.frame.color), box, cup_radius_m=cup_radius_m
+    )
 
 
 class PersonStep(StepBehaviour):

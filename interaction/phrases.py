@@ -45,6 +45,14 @@ PHRASES: dict[str, tuple[ActKind, str]] = {
     "please_take": (K.INSTRUCTION, "Please take box {box} now."),
     "please_hold": (K.INSTRUCTION, "Please hold box {box} now."),
     "put_away": (K.INSTRUCTION, "Please take box {box}, which you are holding, off the shelf now."),
+    "regrip": (
+        K.REPORT,
+        "My cup found no grip on box {box}; I will look again and try another spot.",
+    ),
+    "no_grip_ask": (
+        K.INSTRUCTION,
+        "My cup cannot grip box {box}. Please take box {box} off the shelf for me.",
+    ),
     "done_clear": (K.REPORT, "The shelf is clear."),
     "done_gone": (K.REPORT, "Box {box} is no longer on the shelf."),
     "target_moved": (

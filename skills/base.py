@@ -31,6 +31,9 @@ class Progress:
     status: Status
     phase: str
     reason: str | None = None
+    #: What a failure means, for code that reacts to it (a phase's ``cause``): e.g.
+    #: ``"no_grip"``, the cup found no face to seal on. None: any other failure.
+    cause: str | None = None
 
 
 @dataclass(frozen=True)
@@ -50,6 +53,8 @@ class Phase(abc.ABC):
     name: str = "phase"
     #: A phase that takes longer than this (s, clock time) fails.
     timeout_s: float = 30.0
+    #: What this phase's own failure (not a device error, not a timeout) means.
+    cause: str | None = None
 
     @abc.abstractmethod
     def begin(self, fx: Effectors) -> None: ...
@@ -94,17 +99,19 @@ class PhasedSkill(Skill):
         if self._i < 0:
             return self._end(Status.FAILURE, f"{self.name}: polled before start()")
         phase = self.phases[self._i]
+        cause = phase.cause
         try:
             self.fx.arm.check()
             self.fx.suction.check()
             status, reason = phase.poll(self.fx)
             if status is Status.RUNNING and self.fx.now() - self._t_begin > phase.timeout_s:
                 status, reason = Status.FAILURE, f"took longer than {phase.timeout_s:.0f} s"
+                cause = None
         except HalError as e:
-            status, reason = Status.FAILURE, f"{type(e).__name__}: {e}"
+            status, reason, cause = Status.FAILURE, f"{type(e).__name__}: {e}", None
         if status is Status.FAILURE:
             self.fx.arm.stop()
-            return self._end(Status.FAILURE, f"{self.name}: {phase.name}: {reason}")
+            return self._end(Status.FAILURE, f"{self.name}: {phase.name}: {reason}", cause)
         if status is Status.SUCCESS:
             return self._next()
         return Progress(Status.RUNNING, phase.name)
@@ -117,8 +124,8 @@ class PhasedSkill(Skill):
     def _phase_name(self) -> str:
         return self.phases[self._i].name if 0 <= self._i < len(self.phases) else "done"
 
-    def _end(self, status: Status, reason: str | None) -> Progress:
-        self._result = Progress(status, self._phase_name(), reason)
+    def _end(self, status: Status, reason: str | None, cause: str | None = None) -> Progress:
+        self._result = Progress(status, self._phase_name(), reason, cause)
         return self._result
 
     def _next(self) -> Progress:

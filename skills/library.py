@@ -34,13 +34,15 @@ class SkillConfig:
     #: How far past the perceived face the guarded approach may go before giving up.
     contact_overshoot_m: float = 0.025
     back_off_m: float = 0.10
+    #: The cup's radius: a face point closer than this to an edge gives no seal.
+    cup_radius_m: float = 0.025
     #: The depth taken for a box stowed after an interruption (its depth is not known).
     stow_depth_m: float = 0.32
     #: When stowing a box held at an unknown depth, pull it out this far first.
     stow_pull_m: float = 0.40
 
     def __post_init__(self) -> None:
-        for name in ("contact_overshoot_m", "back_off_m"):
+        for name in ("contact_overshoot_m", "back_off_m", "cup_radius_m"):
             if not getattr(self, name) > 0:
                 raise ConfigError(f"SkillConfig.{name} must be > 0, got {getattr(self, name)!r}")
 

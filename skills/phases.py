@@ -69,7 +69,11 @@ class MoveJoint(Phase):
 
 
 class GuardedApproach(Phase):
-    """Move toward a face with the vacuum on until the cup grips; stop there."""
+    """Move toward a face with the vacuum on until the cup grips; stop there.
+
+    Fails with cause ``"no_grip"`` when the motion ends without a seal."""
+
+    cause = "no_grip"
 
     def __init__(self, name: str, box_id: int, target: Position, speed_mps: float) -> None:
         self.name = name

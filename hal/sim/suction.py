@@ -40,6 +40,8 @@ class SimSuctionConfig:
     #: Injected: the N-th time the vacuum is switched on (1 = the first), the cup builds
     #: no seal and grips nothing until it is released (a torn cup, a porous box).
     no_seal_on: int | None = None
+    #: Injected: boxes (ground-truth ids) the cup never seals on (porous, wet, torn).
+    porous_boxes: tuple[int, ...] = ()
     faults: FaultConfig = field(default_factory=FaultConfig)
 
     def __post_init__(self) -> None:
@@ -190,6 +192,8 @@ class SimSuction(Suction):
         if found is None:
             return
         box_id, p_local = found
+        if box_id in self.config.porous_boxes:
+            return
         world = self.runtime.world
         pose = world.pose(box_id)
         Rb = quat_to_matrix(pose.quat_xyzw)

@@ -25,6 +25,7 @@ from perception.perceive import Perceiver
 from plan.tasks import ExecPlan, Step
 from sim.generator import generate_scene
 from station.scenarios import Scenario, make_scenario, run_scenario
+from tests.perception.test_grip import FLUSH
 from tests.plan.test_holds import LEVER
 
 
@@ -419,3 +420,39 @@ def test_boxes_that_hold_each_other_up_are_done_with_a_hold(
     assert r.collapses == 0
     assert any("I will hold box" in t and "hold each other up" in t for t in r.said), r.said
     assert r.boxes["human"] >= 1  # the person took what the robot's hold kept up
+
+
+def _scenario(scene: Scene, request: str, target: int, **hal: dict[str, Any]) -> Scenario:
+    script = PersonScript(request=request, target=target, resume_after_s=5.0)
+    return Scenario(
+        name="extract",
+        seed=0,
+        scene=scene,
+        script=script,
+        cell=CellConfig(),
+        target=target,
+        hal_settings=dict(hal),
+    )
+
+
+def test_no_vacuum_on_two_flush_boxes_seen_as_one_is_retried_on_the_box_on_top(
+    perceiver: Perceiver,
+) -> None:
+    # The two black boxes are seen as one; its grip point lies in the air beside the
+    # narrow top box. The second try grips the top box (never the one under it), and
+    # what is left of "the black box" is taken next.
+    sc = _scenario(FLUSH, "the black box", 1)
+    r = run_scenario(sc, perceiver=perceiver, max_s=300)
+    assert r.success, (r.reason, r.said)
+    assert r.collapses == 0
+    assert any("found no grip" in t for t in r.said), r.said
+    assert r.boxes["robot"] == 2
+
+
+def test_a_box_the_cup_cannot_grip_twice_is_handed_to_the_person(perceiver: Perceiver) -> None:
+    sc = _scenario(FLUSH, "the blue box", 4, suction={"porous_boxes": [4]})
+    r = run_scenario(sc, perceiver=perceiver, max_s=300)
+    assert r.success, (r.reason, r.said)
+    assert r.collapses == 0
+    assert any("cannot grip box" in t for t in r.said), r.said
+    assert r.boxes == {"robot": 0, "human": 1}
