@@ -17,6 +17,7 @@ KEYS: dict[str, Any] = {
     "scene": None,  # the newest perceived core.scene.Scene
     "scene_fresh": False,  # True until a plan has used that scene
     "point": None,  # the pointed point (shelf frame, m) of the newest frame, or None
+    "pointing": None,  # the newest frame's PointingResult (its ray), or None
     "in_front": (),  # box faces the newest look saw in front of the shelf (m), not in scene
     "plan": None,  # plan.tasks.ExecPlan being executed
     "accepted": None,  # the person's share of the work they accepted

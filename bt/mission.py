@@ -24,7 +24,7 @@ from hal.kinematics import Capsule
 from interaction.parser import parse
 from interaction.types import Intent
 from perception.perceive import Perceiver, Perception
-from perception.pointing import PointingResult
+from perception.pointing import PointingResult, cast_ray, ray_distance_m
 from plan.graph import PlanError
 from plan.tasks import ExecPlan, PlanRequest, make_plan
 from sim.twin import UnstableSceneError
@@ -45,6 +45,9 @@ class Goal:
     seen_as: Box | None = None
     #: The whole shelf as it was seen then: which boxes were already there, and where.
     seen_in: Scene | None = None
+    #: The pointing that chose the target, still to be checked on a look without the
+    #: arm (None: the target was not chosen by pointing, or it was checked).
+    pointed: PointingResult | None = None
 
 
 @dataclass(frozen=True)
@@ -238,7 +241,7 @@ class Perceive(CellBehaviour):
     FAILURE when no frame comes or perception fails.
     """
 
-    keys = ("scene", "scene_fresh", "point", "in_front", "failure")
+    keys = ("scene", "scene_fresh", "point", "pointing", "in_front", "failure")
     MAX_BLOCKED = 10
 
     def __init__(
@@ -275,7 +278,7 @@ class Perceive(CellBehaviour):
             return Status.RUNNING
         publish_perception(self.cell, look)
         self.bb.scene, self.bb.scene_fresh = perception.scene, True
-        self.bb.point = _point_of(pointing)
+        self.bb.point, self.bb.pointing = _point_of(pointing), pointing
         self.bb.in_front = perception.in_front
         return Status.SUCCESS
 
@@ -296,7 +299,7 @@ class Disambiguate(CellBehaviour):
     within ``answer_timeout_s``.
     """
 
-    keys = ("request", "goal", "inbox", "scene", "scene_fresh", "point", "failure")
+    keys = ("request", "goal", "inbox", "scene", "scene_fresh", "point", "pointing", "failure")
 
     def __init__(self, name: str, cell: Cell) -> None:
         super().__init__(name, cell)
@@ -340,7 +343,7 @@ class Disambiguate(CellBehaviour):
         perception, pointing = look.perception, look.pointing
         publish_perception(self.cell, look)
         self.bb.scene, self.bb.scene_fresh = perception.scene, True
-        self.bb.point = _point_of(pointing)
+        self.bb.point, self.bb.pointing = _point_of(pointing), pointing
         answer, self.answer = self.answer, None
         return self._ground(answer, self.bb.point)
 
@@ -404,7 +407,10 @@ class Disambiguate(CellBehaviour):
     def _goal(self, kind: str, target: int | None, text: str) -> Status:
         scene: Scene | None = self.bb.scene
         seen_as = scene.box(target) if target is not None and scene is not None else None
-        goal = Goal(next(self.cell.task_ids), kind, target, text, seen_as, scene)
+        p: PointingResult | None = self.bb.pointing
+        chosen_by_pointing = p is not None and p.ray_m is not None and p.box_id == target
+        pointed = p if chosen_by_pointing and target is not None else None
+        goal = Goal(next(self.cell.task_ids), kind, target, text, seen_as, scene, pointed)
         self.bb.goal, self.bb.request = goal, None
         self.bb.scene_fresh = False  # plan on a new look, without the pointing arm
         if target is None:
@@ -427,6 +433,115 @@ class Disambiguate(CellBehaviour):
     def terminate(self, new_status: Status) -> None:
         if new_status is Status.INVALID:
             self.run.cancel()
+
+
+#: The ray passing this close to a box the arm hid (not in the pointing look) may have
+#: been meant for it.
+HIDDEN_NEAR_M = 0.05
+
+
+class CheckPointing(CellBehaviour):
+    """Check a target chosen by pointing on the look taken with the arm lowered.
+
+    The arm can hide the box it points at: the ray then meets another box, and that
+    box's id need not survive into the next look. So the ray of the pointing look is
+    cast again on this look. SUCCESS at once (the goal's target and its look
+    updated to this one) when the goal was not chosen by pointing, or when the ray
+    meets the same box here, the margin to the next box is clear in both looks, and
+    the ray passes near no box the arm hid. Otherwise the box the ray meets now is
+    shown and the person asked ("Do you mean box 7, the red one I highlight?"): yes
+    makes it the target, no shows the next one (the runner-up, then the first
+    target); SUCCESS on a yes, FAILURE when none was right or nobody answers within
+    ``answer_timeout_s``. Reads and writes ``goal``; reads ``scene`` and ``inbox``.
+    """
+
+    keys = ("goal", "scene", "inbox", "failure")
+
+    def initialise(self) -> None:
+        self.proposals: list[int] = []
+        self.proposed: int | None = None
+        self.waiting_since = 0.0
+        goal: Goal = self.bb.goal
+        scene: Scene = self.bb.scene
+        if goal.pointed is None or goal.pointed.ray_m is None or not scene.boxes:
+            return
+        unsure = self._unsure(goal, goal.pointed, scene)
+        if unsure is None:
+            self._take(goal.target)
+            return
+        self.feedback_message = unsure
+        self.proposals = unsure_boxes(goal, goal.pointed, scene)
+        self._propose()
+
+    def _unsure(self, goal: Goal, pointed: PointingResult, scene: Scene) -> str | None:
+        """Why the pointed target needs a question, or None."""
+        assert pointed.ray_m is not None
+        hit = cast_ray(pointed.ray_m, scene)
+        margin_m = self.cell.config.perception.pointing.ambiguity_margin_m
+        if hit.box_id != goal.target:
+            return f"the ray meets box {hit.box_id} with the arm lowered, not box {goal.target}"
+        if pointed.ambiguous or hit.margin_m < margin_m:
+            return f"the ray passes within {hit.margin_m * 100:.0f} cm of box {hit.runner_up}"
+        before = goal.seen_in.ids() if goal.seen_in is not None else ()
+        hidden = [b.id for b in scene.boxes if b.id not in before]
+        near = [b for b in hidden if ray_distance_m(pointed.ray_m, scene.box(b)) < HIDDEN_NEAR_M]
+        if near:
+            return f"the ray passes near box {near[0]}, which the arm hid"
+        return None
+
+    def update(self) -> Status:
+        goal: Goal = self.bb.goal
+        if goal.pointed is None:
+            return Status.SUCCESS
+        while self.bb.inbox:
+            text, self.bb.inbox = self.bb.inbox[0], self.bb.inbox[1:]
+            intent = _yes_no(text)
+            if intent is Intent.YES and self.proposed is not None:
+                self.cell.rig.operator.show(None)
+                self._take(self.proposed, said=True)
+                return Status.SUCCESS
+            if intent is Intent.NO and not self._propose():
+                return self.fail("none of the boxes shown was the one pointed at")
+        if self.now() - self.waiting_since > self.cell.config.answer_timeout_s:
+            self.cell.rig.operator.show(None)
+            self.cell.say("no_answer_stop")
+            return self.fail(f"no answer within {self.cell.config.answer_timeout_s:.0f} s")
+        return Status.RUNNING
+
+    def _propose(self) -> bool:
+        scene: Scene = self.bb.scene
+        if not self.proposals:
+            self.cell.rig.operator.show(None)
+            self.cell.say("none_confirmed")
+            return False
+        box = self.proposals.pop(0)
+        self.proposed = box
+        self.cell.rig.operator.show(box, at_m=face_of(scene, box))
+        self.cell.say("confirm_box", box=box, colour=scene.box(box).color)
+        self.waiting_since = self.now()
+        return True
+
+    def _take(self, target: int | None, *, said: bool = False) -> None:
+        """The target as this look sees it (the look ids and places follow from now)."""
+        goal: Goal = self.bb.goal
+        scene: Scene = self.bb.scene
+        if target is None or target not in scene.ids():
+            self.bb.goal = replace(goal, pointed=None)
+            return
+        if said and target != goal.target:
+            self.cell.say("ack_box", box=target)
+        self.bb.goal = replace(
+            goal, target=target, seen_as=scene.box(target), seen_in=scene, pointed=None
+        )
+
+
+def unsure_boxes(goal: Goal, pointed: PointingResult, scene: Scene) -> list[int]:
+    """The boxes to show, in order: the one the ray meets now, the next-closest one, and
+    the first target (each once, each on the shelf now)."""
+    assert pointed.ray_m is not None
+    hit = cast_ray(pointed.ray_m, scene)
+    ids = [hit.box_id, hit.runner_up, goal.target]
+    return [b for b in dict.fromkeys(ids) if b is not None and b in scene.ids()]
 
 
 def _plan_json(plan: ExecPlan, t_s: float, plan_id: int) -> tuple[dict[str, Any], dict[str, Any]]:

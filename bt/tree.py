@@ -18,6 +18,7 @@
             │   │       ├── put away what is held (after a failed plan), home
             │   │       ├── the person puts away what they hold (after a failed plan)
             │   │       ├── perceive (reuse a fresh scene)
+            │   │       ├── check what was pointed at (the ray again, the arm lowered)
             │   │       ├── plan (BRG in the planning process)
             │   │       ├── allocate roles (say who does what, wait for OK)
             │   │       ├── build execution
@@ -36,6 +37,7 @@ from bt.cell import Cell
 from bt.mission import (
     Allocate,
     AwaitRequest,
+    CheckPointing,
     Disambiguate,
     Perceive,
     PlanTask,
@@ -60,6 +62,7 @@ def build_tree(cell: Cell) -> py_trees.trees.BehaviourTree:
             Recover("put away what is held", cell),
             PersonPutsAway("the person puts away what they hold", cell),
             Perceive("perceive again", cell, reuse=True, clear_view=True),
+            CheckPointing("check what was pointed at", cell),
             PlanTask("plan", cell),
             Allocate("allocate roles", cell),
             BuildExecution("build execution", cell, execute),

@@ -81,6 +81,9 @@ class PointingResult:
     runner_up: int | None
     reason: str
     arm_points: int
+    #: The ray cast (ray method): origin and unit direction, shelf frame. It can be cast
+    #: again on a later look (:func:`cast_ray`), taken with the arm lowered.
+    ray_m: tuple[tuple[float, float, float], tuple[float, float, float]] | None = None
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -93,6 +96,7 @@ class PointingResult:
             "runner_up": self.runner_up,
             "reason": self.reason,
             "arm_points": self.arm_points,
+            "ray_m": [list(v) for v in self.ray_m] if self.ray_m else None,
         }
 
 
@@ -193,11 +197,13 @@ def point_target(
         margin = float(d[order[1]] - d[order[0]]) if len(order) > 1 else math.inf
         runner = scene.boxes[int(order[1])].id if len(order) > 1 else None
         point = tip
+        ray = None
     else:
         centre, axis = fit_arm_axis(cloud, centroid, axis, camera_m, config.tip_length_m)
         tip_along = float(((cloud - centre) @ axis).max())
         origin = centre + axis * tip_along
         best, margin, runner, point = _cast(origin, axis, scene)
+        ray = (_triple(origin), _triple(axis))
     margin_m = None if math.isinf(margin) else round(margin, 4)
     ambiguous = margin_m is not None and margin_m < config.ambiguity_margin_m
     return PointingResult(
@@ -210,7 +216,45 @@ def point_target(
         runner,
         "pointing",
         n,
+        ray,
     )
+
+
+def _triple(v: FloatArray) -> tuple[float, float, float]:
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
+@dataclass(frozen=True)
+class RayHit:
+    """A ray cast on a scene: the box it meets, the next-closest one, and the margin."""
+
+    box_id: int
+    runner_up: int | None
+    margin_m: float
+
+
+def cast_ray(
+    ray_m: tuple[tuple[float, float, float], tuple[float, float, float]], scene: Scene
+) -> RayHit:
+    """Cast a pointing ray on ``scene`` (another look than the one it came from)."""
+    if not scene.boxes:
+        raise ValueError("no boxes to cast the ray on")
+    origin, axis = np.asarray(ray_m[0]), np.asarray(ray_m[1])
+    best, margin, runner, _ = _cast(origin, axis, scene)
+    return RayHit(best.id, runner, margin)
+
+
+def ray_distance_m(
+    ray_m: tuple[tuple[float, float, float], tuple[float, float, float]],
+    box: Box,
+    *,
+    length_m: float = 2.0,
+) -> float:
+    """How close (m) the ray passes to ``box``'s surface within ``length_m`` of its origin."""
+    origin, axis = np.asarray(ray_m[0]), np.asarray(ray_m[1])
+    ts = np.linspace(0.0, length_m, 201)
+    samples = origin[None, :] + ts[:, None] * axis[None, :]
+    return float(box_surface_distance(samples, box).min())
 
 
 def fit_arm_axis(

@@ -13,7 +13,7 @@ from py_trees.common import Status
 
 from bt.base import reset_blackboard
 from bt.cell import Cell, CellConfig
-from bt.mission import Allocate, Goal, PlanTask, ReplanLoop, face_of
+from bt.mission import Allocate, CheckPointing, Goal, PlanTask, ReplanLoop, face_of
 from bt.runner import Runner, TickInfo
 from bt.safety import HazardLatched, ReadInputs, SafeStop, guard
 from bt.steps import PersonPutsAway
@@ -22,6 +22,7 @@ from hal.factory import RigConfig, create_rig
 from hal.sim.operator import PersonScript, SimOperator
 from hal.types import ActKind
 from perception.perceive import Perceiver
+from perception.pointing import PointingResult
 from plan.tasks import ExecPlan, Step
 from sim.generator import generate_scene
 from station.scenarios import Scenario, make_scenario, run_scenario
@@ -456,3 +457,108 @@ def test_a_box_the_cup_cannot_grip_twice_is_handed_to_the_person(perceiver: Perc
     assert r.collapses == 0
     assert any("cannot grip box" in t for t in r.said), r.said
     assert r.boxes == {"robot": 0, "human": 1}
+
+
+def _box(i: int, x: float, z: float, color: str = "brown") -> Box:
+    return Box(id=i, size=(0.2, 0.2, 0.2), position=(x, 0.11, z + 0.1), color=color)
+
+
+#: Two rows of boxes and a yellow box bridging boxes 5 and 6. Pointing at box 5, the
+#: person's arm hides boxes 5 and 6; perception infers a box under the yellow one, and
+#: the pointing ray meets that inferred box, not box 5.
+ARM_HIDES_TARGET = Scene(
+    boxes=(
+        *(
+            _box(i + 1, x, 0.0, c)
+            for i, (x, c) in enumerate(
+                [(0.11, "brown"), (0.33, "brown"), (0.55, "red"), (0.77, "black")]
+            )
+        ),
+        _box(5, 0.22, 0.2),
+        _box(6, 0.44, 0.2),
+        _box(7, 0.77, 0.2),
+        _box(8, 0.32, 0.4, "yellow"),
+        _box(9, 0.76, 0.4, "yellow"),
+    )
+)
+
+
+def test_pointing_at_a_box_the_arm_hides_is_checked_with_the_arm_lowered(
+    perceiver: Perceiver,
+) -> None:
+    script = PersonScript(
+        request="take this one", point_at_request=True, target=5, resume_after_s=5.0
+    )
+    sc = Scenario(
+        name="extract", seed=0, scene=ARM_HIDES_TARGET, script=script, cell=CellConfig(), target=5
+    )
+    r = run_scenario(sc, perceiver=perceiver, max_s=300)
+    assert r.success, (r.reason, r.said)
+    assert r.collapses == 0
+    assert not any("no longer on the shelf" in t for t in r.said), r.said
+
+
+def _pointed(box_id: int, margin_m: float = 0.06) -> PointingResult:
+    """A ray from in front of the shelf, level, into the shelf at x = 0.22, z = 0.3."""
+    ray = ((0.22, -0.3, 0.3), (0.0, 1.0, 0.0))
+    return PointingResult(True, "ray", box_id, (0.22, 0.0, 0.3), margin_m, False, 2, "", 500, ray)
+
+
+def _check(cell: Cell, goal: Goal, clean: Scene, answers: list[str]) -> tuple[Status, Any]:
+    """CheckPointing on ``clean`` (the look with the arm lowered), answering in turn."""
+    bb = py_trees.blackboard.Client(name="test")
+    for key in ("goal", "scene", "inbox", "failure"):
+        bb.register_key(key, access=py_trees.common.Access.WRITE)
+    bb.goal, bb.scene, bb.inbox, bb.failure = goal, clean, [], None
+    check = CheckPointing("check", cell)
+    tree = py_trees.trees.BehaviourTree(check)
+    tree.tick()
+    for a in answers:
+        bb.inbox = [a]
+        tree.tick()
+    return check.status, bb.goal
+
+
+_PHANTOM = Box(id=8, size=(0.2, 0.2, 0.2), position=(0.32, 0.11, 0.3))  # inferred, not seen
+_LEFT = Box(id=1, size=(0.2, 0.2, 0.2), position=(0.11, 0.11, 0.1))
+
+
+def test_a_ray_that_meets_another_box_with_the_arm_lowered_is_asked_about(cell: Cell) -> None:
+    # The pointing look (the arm hid box 5) gave the ray to a box inferred where
+    # nothing was seen; the look without the arm has box 5 under a new id, 11.
+    pointing_look = Scene(boxes=(_LEFT, _PHANTOM))
+    real = Box(id=11, size=(0.2, 0.2, 0.2), position=(0.22, 0.11, 0.3))
+    neighbour = Box(id=12, size=(0.2, 0.2, 0.2), position=(0.44, 0.11, 0.3))
+    clean = Scene(boxes=(_LEFT, real, neighbour))
+    goal = Goal(1, "extract", 8, "take this one", _PHANTOM, pointing_look, _pointed(8))
+    status, after = _check(cell, goal, clean, ["yes"])
+    told = [a.text for a in cell.rig.operator.state().told]
+    assert any(t.startswith("Do you mean box 11") for t in told), told
+    assert status is Status.SUCCESS
+    assert after.target == 11
+    assert after.pointed is None
+    assert after.seen_in is clean
+
+
+def test_a_ray_that_passes_close_to_another_box_is_asked_about(cell: Cell) -> None:
+    target = Box(id=5, size=(0.2, 0.2, 0.2), position=(0.22, 0.11, 0.3))
+    look = Scene(boxes=(_LEFT, target))
+    unsure = replace(_pointed(5, margin_m=0.005), ambiguous=True)
+    goal = Goal(1, "extract", 5, "take this one", target, look, unsure)
+    status, after = _check(cell, goal, look, ["no"])
+    told = [a.text for a in cell.rig.operator.state().told]
+    assert any(t.startswith("Do you mean box 5") for t in told), told
+    assert status is Status.RUNNING  # box 5 was not it: the next box is shown
+    assert after.target == 5
+
+
+def test_a_ray_that_meets_the_same_box_with_the_arm_lowered_is_acted_on(cell: Cell) -> None:
+    target = Box(id=5, size=(0.2, 0.2, 0.2), position=(0.22, 0.11, 0.3))
+    look = Scene(boxes=(_LEFT, target))
+    clean = Scene(boxes=(_LEFT, replace(target, position=(0.222, 0.11, 0.3))))
+    goal = Goal(1, "extract", 5, "take this one", target, look, _pointed(5))
+    status, after = _check(cell, goal, clean, [])
+    assert status is Status.SUCCESS
+    assert after.target == 5
+    assert after.seen_as == clean.box(5)
+    assert not cell.rig.operator.state().told
