@@ -382,9 +382,11 @@ class RobotStep(StepBehaviour):
                 self.feedback_message = "waiting for the person to be free"
                 return Status.RUNNING, None
             self.cell.say("no_grip_ask", box=self.step.box)
-            self.task = op.give(
-                "extract", self.step.box, at_m=face_of(self.board.scene, self.step.box)
-            )
+            try:
+                at_m = face_of(self.board.scene, self.step.box)
+                self.task = op.give("extract", self.step.box, at_m=at_m)
+            except HalError as e:
+                return Status.FAILURE, f"the person could not be asked to take box: {e}"
             self.board.lent, self.stage, self.worker = self.step.box, "asked", "human"
             return Status.RUNNING, None
         assert self.task is not None
