@@ -179,12 +179,7 @@ def linear_move_path(
     poses = [interp_pose([T_a, T_b], k / n) for k in range(n + 1)]
     qs = [np.asarray(q_a, dtype=float)]
     for T in poses[1:]:
-        # Start from the last step carried on: along a line the joints change smoothly,
-        # and the solver needs fewer iterations than from the last waypoint.
-        guess = 2 * qs[-1] - qs[-2] if len(qs) > 1 else qs[-1]
-        q = model.ik(T, guess)
-        if q is None or float(np.max(np.abs(q - qs[-1]))) > 0.3:  # not another branch
-            q = model.ik(T, qs[-1])
+        q = model.ik(T, qs[-1])
         if q is None:
             return None
         qs.append(q)
