@@ -234,8 +234,9 @@ class RobotStep(StepBehaviour):
     """The robot extracts (or takes away the box it holds) or stabilises a box.
 
     When the cup finds nothing to seal on (the face was measured wrong: two flush boxes
-    taken for one, a seam, a label), the robot backs off, looks again and tries once
-    more at the centre of the highest flat patch of the face (:mod:`perception.grip`);
+    taken for one, a seam, a label), the robot stows (out of the camera's view), looks
+    again and, if the look matches the plan, tries once more at the centre of the
+    highest flat patch of the face (:mod:`perception.grip`);
     when that fails too, it asks the person to take the box (an extraction) or fails
     the step (a hold: the plan is made again).
     """
