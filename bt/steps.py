@@ -164,6 +164,17 @@ class StepBehaviour(CellBehaviour):
             },
         )
 
+    def _differs(self, seen: Scene) -> str | None:
+        """How ``seen`` differs from what the plan expects by now (see :func:`compare`)."""
+        return compare(
+            self.board.scene,
+            seen,
+            removed=self.board.removed,
+            busy=set(self.board.active.values()) | set(self.board.holding.values()),
+            tolerance_m=self.cell.config.verify_tolerance_m,
+            guessed=self.board.guessed,
+        )
+
     def _verify(self) -> Status:
         if not self.run.poll(self.last_look):
             self.feedback_message = "checking the shelf"
@@ -173,14 +184,7 @@ class StepBehaviour(CellBehaviour):
             return self.fail(f"{self.name}: {self.run.error}")
         assert self.run.result is not None
         perception = self.run.result.perception
-        problem = compare(
-            self.board.scene,
-            perception.scene,
-            removed=self.board.removed,
-            busy=set(self.board.active.values()) | set(self.board.holding.values()),
-            tolerance_m=self.cell.config.verify_tolerance_m,
-            guessed=self.board.guessed,
-        )
+        problem = self._differs(perception.scene)
         if problem and self.looks < self.cell.config.verify_looks:
             # One look can be fooled (a carried box passing in front of the shelf hides
             # part of it); a change that is real is still there a moment later.
@@ -327,14 +331,7 @@ class RobotStep(StepBehaviour):
         if self.run.error is not None or self.run.result is None:
             return Status.FAILURE, f"no new look for a grip: {self.run.error}"
         look = self.run.result
-        problem = compare(
-            self.board.scene,
-            look.perception.scene,
-            removed=self.board.removed,
-            busy=set(self.board.active.values()) | set(self.board.holding.values()),
-            tolerance_m=self.cell.config.verify_tolerance_m,
-            guessed=self.board.guessed,
-        )
+        problem = self._differs(look.perception.scene)
         if problem:
             # The face was measured wrong, and the new look shows how: plan on it.
             publish_perception(self.cell, look)

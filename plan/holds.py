@@ -26,7 +26,7 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Iterable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import networkx as nx
 
@@ -68,6 +68,11 @@ def window(hold: Hold, order: Sequence[int]) -> tuple[int, ...]:
     members = set(hold.group) - {hold.box}
     first = min(order.index(b) for b in members)
     return tuple(order[first : order.index(hold.box)])
+
+
+def held_during(order: Sequence[int], holds: Sequence[Hold]) -> dict[int, int]:
+    """Box -> the box held while it comes off, for every box of a hold's window."""
+    return {b: h.box for h in holds for b in window(h, order)}
 
 
 def assign_holders(
@@ -140,13 +145,12 @@ def order_with_holds(
             except CycleError as e:
                 failures.append(f"holding {_names(combo)}: {e}")
                 continue
-            moved = _execute(scene, order, dict(zip(combo, groups, strict=True)), config)
+            trial = tuple(Hold(h, group, 0.0) for group, h in zip(groups, combo, strict=True))
+            moved = _execute(scene, order, trial, config)
             if moved is None:
                 failures.append(f"holding {_names(combo)}: a box still moves")
                 continue
-            holds = tuple(
-                Hold(h, group, moved.get(h, 0.0)) for group, h in zip(groups, combo, strict=True)
-            )
+            holds = tuple(replace(h, moved_m=moved[h.box]) for h in trial)
             return HeldOrder(tuple(order), holds, graph)
     stuck = ", ".join(f"boxes {', '.join(map(str, grp))}" for grp in groups)
     raise CycleError(
@@ -231,20 +235,15 @@ def _windowed_order(
 
 
 def _execute(
-    scene: Scene, order: list[int], holds: dict[int, tuple[int, ...]], config: BrgConfig
+    scene: Scene, order: list[int], holds: tuple[Hold, ...], config: BrgConfig
 ) -> dict[int, float] | None:
-    """Execute the order in a fresh twin with the holds; the held boxes' largest
-    displacement of any other box during their hold, or None when anything moved."""
-    member_of = {b: h for h, group in holds.items() for b in group}
-    worst: dict[int, float] = dict.fromkeys(holds, 0.0)
-    held: int | None = None
+    """Execute the order in a fresh twin with the holds; per held box, the largest
+    displacement of any other box during its hold, or None when anything moved."""
+    hold_of = held_during(order, holds)
+    worst = {h.box: 0.0 for h in holds}
     with Twin(scene, config.twin) as twin:
         for box in order:
-            h = member_of.get(box)
-            if h is not None and held is None and box != h:
-                held = h
-            if box == held:
-                held = None
+            held = hold_of.get(box)
             out = twin.execute(
                 box,
                 extract=False,

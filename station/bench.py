@@ -15,7 +15,7 @@ from tqdm import tqdm
 from core.repair import repair_scene
 from core.scene import Scene, SceneError
 from plan.graph import PlanError, top_first
-from plan.holds import order_with_holds, window
+from plan.holds import held_during, order_with_holds
 from plan.optimal import optimal_schedule
 from plan.pipeline import Brg, Clearing, PlanConfig, measure, plan_clearing
 from sim.brg import MODES, BrgConfig, BrgResult, compute_brg
@@ -292,7 +292,7 @@ def _execute_one(job: tuple[int, str, str]) -> dict[str, Any]:
         return {"seed": seed, "boxes": n, "removals": 0, "incidents": [], "no_plan": str(e)}
     order = list(held.order)
     # Each held box is held from its window's first removal until it is taken itself.
-    hold_of = {b: h.box for h in held.holds for b in window(h, order)}
+    hold_of = held_during(order, held.holds)
     incidents = []
     with Twin(scene, cfg.twin) as truth:
         for step, box in enumerate(order):
