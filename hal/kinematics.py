@@ -80,15 +80,23 @@ _DH = (
 )
 
 
+#: cos and sin of each DH row's twist: the same for every pose, so computed once.
+_TWIST = tuple((math.cos(alpha), math.sin(alpha)) for _a, alpha, _d, _off in _DH)
+
+
 def _dh(a: float, alpha: float, d: float, theta: float) -> Vec:
-    ct, st, ca, sa = math.cos(theta), math.sin(theta), math.cos(alpha), math.sin(alpha)
+    return _dh_cs(a, math.cos(alpha), math.sin(alpha), d, theta)
+
+
+def _dh_cs(a: float, ca: float, sa: float, d: float, theta: float) -> Vec:
+    ct, st = math.cos(theta), math.sin(theta)
     return np.array(
-        [
-            [ct, -st * ca, st * sa, a * ct],
-            [st, ct * ca, -ct * sa, a * st],
-            [0, sa, ca, d],
-            [0, 0, 0, 1.0],
-        ]
+        (
+            (ct, -st * ca, st * sa, a * ct),
+            (st, ct * ca, -ct * sa, a * st),
+            (0.0, sa, ca, d),
+            (0.0, 0.0, 0.0, 1.0),
+        )
     )
 
 
@@ -96,10 +104,19 @@ def _jacobian(frames: list[Vec]) -> Vec:
     """Geometric Jacobian (6 x 6: linear rows, then angular) from the joint frames."""
     F = np.asarray(frames[:6])
     z, p = F[:, :3, 2], F[:, :3, 3]
+    r = frames[-1][:3, 3] - p
     J = np.empty((6, 6))
-    J[:3] = np.cross(z, frames[-1][:3, 3] - p).T
+    # z x r written out: numpy.cross's arithmetic, without its per-call overhead (it
+    # dominated the IK, which runs inside a motion command, i.e. inside a tick).
+    J[0] = z[:, 1] * r[:, 2] - z[:, 2] * r[:, 1]
+    J[1] = z[:, 2] * r[:, 0] - z[:, 0] * r[:, 2]
+    J[2] = z[:, 0] * r[:, 1] - z[:, 1] * r[:, 0]
     J[3:] = z.T
     return J
+
+
+#: The IK's damping term (lambda = 0.05), built once.
+_DAMPING = 0.05**2 * np.eye(6)
 
 
 @dataclass(frozen=True)
@@ -115,8 +132,8 @@ class ArmModel:
         T = np.eye(4)
         T[:3, 3] = self.base_m
         out = [T]
-        for (a, alpha, d, off), qi in zip(_DH, q, strict=True):
-            T = T @ _dh(a, alpha, d, qi + off)
+        for (a, _alpha, d, off), (ca, sa), qi in zip(_DH, _TWIST, q, strict=True):
+            T = T @ _dh_cs(a, ca, sa, d, qi + off)
             out.append(T)
         return out
 
@@ -130,19 +147,20 @@ class ArmModel:
     def ik(self, T_target: Vec, q0: Vec, *, iters: int = 200, tol_m: float = 1e-4) -> Vec | None:
         """Damped least squares from ``q0``; None when the pose is out of reach."""
         q = np.array(q0, dtype=float)
-        lam = 0.05
+        p_target, R_target = T_target[:3, 3], T_target[:3, :3]
+        e = np.empty(6)
         for _ in range(iters):
             fr = self.frames(q)
             T = fr[-1]
-            e_p = T_target[:3, 3] - T[:3, 3]
-            e_r = _rotvec(T_target[:3, :3] @ T[:3, :3].T)
-            if np.linalg.norm(e_p) < tol_m and np.linalg.norm(e_r) < 1e-3:
+            e_p = p_target - T[:3, 3]
+            e_r = _rotvec(R_target @ T[:3, :3].T)
+            if math.sqrt(e_p.dot(e_p)) < tol_m and math.sqrt(e_r.dot(e_r)) < 1e-3:
                 return q
-            e = np.concatenate([e_p, 0.3 * e_r])
+            e[:3], e[3:] = e_p, 0.3 * e_r
             J = _jacobian(fr)  # from this iteration's frames: one forward pass, not two
             J[3:] *= 0.3
-            dq = J.T @ np.linalg.solve(J @ J.T + lam**2 * np.eye(6), e)
-            q = q + np.clip(dq, -0.3, 0.3)
+            dq = J.T @ np.linalg.solve(J @ J.T + _DAMPING, e)
+            q = q + np.minimum(np.maximum(dq, -0.3), 0.3)
         return None
 
     def joint_profile(self, dq: Vec, speed_frac: float = 1.0) -> Profile:
@@ -217,7 +235,7 @@ def _slerp(Ra: Vec, Rb: Vec, f: float) -> Vec:
 
 def _rotvec(R: Vec) -> Vec:
     """Rotation vector (axis * angle) of a rotation matrix."""
-    c = max(-1.0, min(1.0, (np.trace(R) - 1) / 2))
+    c = max(-1.0, min(1.0, (float(R[0, 0] + R[1, 1] + R[2, 2]) - 1) / 2))
     angle = math.acos(c)
     if angle < 1e-9:
         return np.zeros(3)
