@@ -6,6 +6,7 @@ import argparse
 import json
 import subprocess
 import sys
+import threading
 from pathlib import Path
 from typing import Any
 
@@ -75,6 +76,11 @@ def register(sub: SubParsers) -> None:
     ed.add_argument("--boxes", type=int, default=10)
     ed.add_argument("--jobs", type=int, default=2, help="worker processes (default 2)")
     ed.add_argument("--segmenter", choices=SEGMENTERS, default="auto")
+    ed.add_argument(
+        "--no-compare",
+        action="store_true",
+        help="clear: skip the robot-only and human-only runs (no speed comparison)",
+    )
     ed.add_argument("--json", action="store_true", help="print one JSON object")
     ed.add_argument("--worker", default="", help=argparse.SUPPRESS)
     ed.set_defaults(func=run_eval_demo)
@@ -181,28 +187,22 @@ def _print_result(r: dict[str, Any]) -> None:
 _PERCEIVER: Any = None
 
 
-def _run_workers(
-    jobs: list[str], n: int, boxes: int, segmenter: str, *, progress: bool
-) -> list[dict[str, Any]]:
-    """Run the jobs in ``n`` worker processes (each loads the model once)."""
+def _run_workers(jobs: list[str], n: int, args: argparse.Namespace) -> list[dict[str, Any]]:
+    """Run the jobs in ``n`` worker processes (each loads the model once).
+
+    Each worker's output is read by its own thread: read one after the other, a
+    worker whose pipe filled up would wait for the one before it to finish.
+    """
     from tqdm import tqdm
 
     chunks = [jobs[i::n] for i in range(n) if jobs[i::n]]
+    flags = ["--no-compare"] if args.no_compare else []
     procs = [
         subprocess.Popen(
             [
-                sys.executable,
-                "-m",
-                "station.cli",
-                "eval",
-                "demo",
-                "--boxes",
-                str(boxes),
-                "--segmenter",
-                segmenter,
-                "--worker",
-                ",".join(chunk),
-                "--json",
+                *(sys.executable, "-m", "station.cli", "eval", "demo"),
+                *("--boxes", str(args.boxes), "--segmenter", args.segmenter, *flags),
+                *("--worker", ",".join(chunk), "--json"),
             ],
             stdout=subprocess.PIPE,
             text=True,
@@ -210,18 +210,28 @@ def _run_workers(
         for chunk in chunks
     ]
     rows: list[dict[str, Any]] = []
-    with tqdm(total=len(jobs), desc="eval demo", disable=not progress or None) as bar:
-        for p in procs:
+    lock = threading.Lock()
+    with tqdm(total=len(jobs), desc="eval demo", disable=not args.progress or None) as bar:
+
+        def drain(p: subprocess.Popen[str]) -> None:
             assert p.stdout is not None
             for line in p.stdout:
                 if line.startswith("{") and '"scenario"' in line:
-                    rows.append(json.loads(line))
-                    bar.update(1)
+                    with lock:
+                        rows.append(json.loads(line))
+                        bar.update(1)
             p.wait()
-    return rows
+
+        readers = [threading.Thread(target=drain, args=(p,), daemon=True) for p in procs]
+        for t in readers:
+            t.start()
+        for t in readers:
+            t.join()
+    order = {job: i for i, job in enumerate(jobs)}
+    return sorted(rows, key=lambda r: order.get(f"{r['scenario']}:{r['seed']}", len(order)))
 
 
-def _one(job: tuple[str, int, int], segmenter: str) -> dict[str, Any]:
+def _one(job: tuple[str, int, int], segmenter: str, *, compare: bool) -> dict[str, Any]:
     from station.scenarios import run_demo
 
     global _PERCEIVER  # noqa: PLW0603 - one model per worker process
@@ -229,7 +239,7 @@ def _one(job: tuple[str, int, int], segmenter: str) -> dict[str, Any]:
         _PERCEIVER = _perceiver(segmenter)
     name, seed, boxes = job
     try:
-        r = run_demo(name, seed, perceiver=_PERCEIVER, boxes=boxes).to_json()
+        r = run_demo(name, seed, perceiver=_PERCEIVER, boxes=boxes, compare=compare).to_json()
     except Exception as e:  # noqa: BLE001 - a crash is a failed seed, reported with its reason
         return {
             "scenario": name,
@@ -242,7 +252,11 @@ def _one(job: tuple[str, int, int], segmenter: str) -> dict[str, Any]:
             "robot_only_s": None,
             "human_only_s": None,
         }
-    return {k: v for k, v in r.items() if k not in ("said", "heard", "work")}
+    row = {k: v for k, v in r.items() if k not in ("said", "heard", "work")}
+    # What the robot and the person did beyond taking boxes: boxes held while others
+    # were taken (cycles of boxes that hold each other up), second grips.
+    row["holds"] = [w["box"] for w in r["work"] if w["action"] == "hold" and w["outcome"] == "done"]
+    return row
 
 
 def run_eval_demo(args: argparse.Namespace) -> dict[str, Any]:
@@ -251,9 +265,11 @@ def run_eval_demo(args: argparse.Namespace) -> dict[str, Any]:
     if args.worker:  # a worker process: run these jobs here, one JSON line each
         for job in args.worker.split(","):
             name, seed = job.split(":")
-            print(json.dumps(_one((name, int(seed), args.boxes), args.segmenter)), flush=True)
+            row = _one((name, int(seed), args.boxes), args.segmenter, compare=not args.no_compare)
+            print(json.dumps(row), flush=True)
         return {}
-    rows = _run_workers(jobs, max(1, args.jobs), args.boxes, args.segmenter, progress=not args.json)
+    args.progress = not args.json
+    rows = _run_workers(jobs, max(1, args.jobs), args)
     summary: dict[str, Any] = {}
     for n in names:
         rs = [r for r in rows if r["scenario"] == n]
@@ -264,8 +280,10 @@ def run_eval_demo(args: argparse.Namespace) -> dict[str, Any]:
             "collapses": sum(r["collapses"] for r in rs),
             "tick_p99_ms_max": round(max((r["tick_p99_ms"] for r in rs), default=0.0), 2),
             "failed": [{"seed": r["seed"], "reason": r["reason"]} for r in rs if not r["success"]],
+            # Seeds whose shelf needed a box held while others were taken (a cycle).
+            "held": {str(r["seed"]): r["holds"] for r in rs if r.get("holds")},
         }
-        if n == "clear":
+        if n == "clear" and not args.no_compare:
             pairs = [r for r in rs if r["human_only_s"]]
             # A failed run ended early: its makespan says nothing about speed.
             done = [r for r in pairs if r["success"]]
@@ -294,6 +312,11 @@ def run_eval_demo(args: argparse.Namespace) -> dict[str, Any]:
                     seeds = ", ".join(str(s) for s in e["person_alone_failed"])
                     line += f"; the person alone could not clear seeds {seeds}"
             print(line)
+            if e["held"]:
+                held = ", ".join(
+                    f"{s} (box {', '.join(map(str, b))})" for s, b in e["held"].items()
+                )
+                print(f"  held a box on seeds {held}")
             for f in e["failed"]:
                 print(f"  seed {f['seed']}: {f['reason']}")
     return {"summary": summary, "runs": rows}
