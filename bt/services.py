@@ -77,6 +77,9 @@ def planner_pool() -> cf.ProcessPoolExecutor:
             )
             # Priority above the queues' own finalizers (10): they must still feed it.
             Finalize(None, _PLANNER.shutdown, kwargs={"cancel_futures": True}, exitpriority=100)
+            # The pool starts its process on the first submit: do it now, so that
+            # spawning a process is not part of the first planning tick.
+            _PLANNER.submit(int)
         return _PLANNER
 
 
@@ -107,6 +110,7 @@ class Workers:
         self._threads = cf.ThreadPoolExecutor(max_workers=2, thread_name_prefix="shelfmate-job")
         self._jobs: list[Job] = []
         self._lock = threading.Lock()
+        planner_pool()  # started before the first tick, not inside it
 
     def submit(
         self,

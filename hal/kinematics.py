@@ -191,20 +191,36 @@ def linear_move_path(
     model: ArmModel, q_a: Vec, T_b: Vec, speed_mps: float
 ) -> tuple[list[Vec], list[Vec], Profile] | None:
     """Joint waypoints, TCP poses and profile of a straight-line move; None if unreachable."""
+    poses = line_poses(model, q_a, T_b)
+    joints = line_joints(model, q_a, poses, speed_mps)
+    return None if joints is None else (joints[0], poses, joints[1])
+
+
+def line_poses(model: ArmModel, q_a: Vec, T_b: Vec) -> list[Vec]:
+    """TCP poses every 2 cm (at least 3) along the straight line from ``fk(q_a)`` to ``T_b``."""
     T_a = model.fk(q_a)
     dist = float(np.linalg.norm(T_b[:3, 3] - T_a[:3, 3]))
     n = max(2, math.ceil(dist / 0.02))
-    poses = [interp_pose([T_a, T_b], k / n) for k in range(n + 1)]
+    return [interp_pose([T_a, T_b], k / n) for k in range(n + 1)]
+
+
+def line_joints(
+    model: ArmModel, q_a: Vec, poses: list[Vec], speed_mps: float
+) -> tuple[list[Vec], Profile] | None:
+    """Joint waypoints through ``poses`` (each IK from the last) and the move's profile;
+    None when a pose is out of reach."""
     qs = [np.asarray(q_a, dtype=float)]
     for T in poses[1:]:
         q = model.ik(T, qs[-1])
         if q is None:
             return None
         qs.append(q)
+    n = len(poses) - 1
+    dist = float(np.linalg.norm(poses[-1][:3, 3] - poses[0][:3, 3]))
     # Each joint's rate along the line, per unit of path parameter, at its worst segment.
     rates = np.max(np.abs(np.diff(np.asarray(qs), axis=0)), axis=0) * n
     speed = min(speed_mps, model.tcp_speed_cap_mps)
-    return qs, poses, slowest([model.joint_profile(rates), trapezoid(dist, speed, TCP_ACCEL_MPS2)])
+    return qs, slowest([model.joint_profile(rates), trapezoid(dist, speed, TCP_ACCEL_MPS2)])
 
 
 def interp_pose(poses: list[Vec], s: float) -> Vec:

@@ -1,7 +1,11 @@
 """Simulated arm: kinematic, timed by the H2515's joint-speed limits and a TCP speed cap.
 
 Motions are trajectories in time on the runtime's clock: ``move_*`` returns at
-once and the arm's state follows the trajectory as the clock advances. Faults:
+once and the arm's state follows the trajectory as the clock advances. A long
+straight move is accepted when its end is reachable and its waypoints are solved
+as it starts to move (a line that leaves the reach on the way stops the arm before
+it moves, as a controller's path error would), so a tick that commands it does not
+wait for the simulator's IK. Faults:
 generic ones from :mod:`hal.faults`, plus a protective stop halfway through the
 motion after ``protective_stop_after_motions`` motions.
 """
@@ -9,6 +13,7 @@ motion after ``protective_stop_after_motions`` motions.
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -29,7 +34,8 @@ from hal.kinematics import (
     Vec,
     interp_pose,
     joint_move_path,
-    linear_move_path,
+    line_joints,
+    line_poses,
     link_capsules,
     matrix_to_quat,
     quat_to_matrix,
@@ -103,6 +109,10 @@ class SimArmConfig:
             raise ConfigError("protective_stops must be >= 1 (or unset: every motion)")
 
 
+def _mm(target: Pose) -> tuple[float, ...]:
+    return tuple(round(float(v), 3) for v in target.position_m)
+
+
 def true_base(config: SimArmConfig) -> Vec:
     """Where the simulated arm's base truly is: ``base_m`` with the calibration error
     drawn from the seed, or exactly ``base_m`` when a calibration is given."""
@@ -122,27 +132,79 @@ def believed_base_m(config: SimArmConfig) -> tuple[float, float, float]:
     return (float(T[0][3]), float(T[1][3]), float(T[2][3]))
 
 
-@dataclass(frozen=True)
+#: Straight moves longer than this are solved as they start moving (see _Motion).
+LAZY_LINE_MIN_M = 0.08
+
+_Joints = tuple[list[Vec], Profile]
+
+
 class _Motion:
-    motion_id: int
-    t0: float
-    profile: Profile
-    qs: list[Vec]  # waypoints, evenly spaced in path parameter
-    poses: list[Vec] | None  # TCP transforms for linear moves
-    stop_at_s: float | None = None  # injected protective stop time
+    """A motion on the clock: joint waypoints (evenly spaced in path parameter), TCP
+    poses for straight moves, the time profile, and an injected stop time.
+
+    A long straight move is accepted once its end is known to be reachable, and its
+    joint waypoints are solved when the motion first needs them after its start (the
+    physics step that moves it), as a controller interpolates a line while it moves:
+    a tick that commands a move does not wait for the simulator's IK of every
+    waypoint. Until its start the arm is where it was, whether solved or not.
+    """
+
+    def __init__(
+        self,
+        motion_id: int,
+        t0: float,
+        q_a: Vec,
+        poses: list[Vec] | None,
+        joints: _Joints | Callable[[], _Joints | None],
+        *,
+        stop_midway: bool = False,
+    ) -> None:
+        self.motion_id, self.t0, self.q_a, self.poses = motion_id, t0, q_a, poses
+        self._joints: _Joints | None = None if callable(joints) else joints
+        self._solve = joints if callable(joints) else None
+        self._stop_midway = stop_midway
+
+    @property
+    def solved(self) -> bool:
+        return self._joints is not None
+
+    def solve(self) -> bool:
+        """Solve the waypoints now (once); False when the line leaves the arm's reach."""
+        if self._joints is None and self._solve is not None:
+            self._joints, self._solve = self._solve(), None
+        return self._joints is not None
+
+    def _j(self) -> _Joints:
+        if self._joints is None:
+            raise RuntimeError("motion not solved")  # SimArm._current solves first
+        return self._joints
+
+    @property
+    def qs(self) -> list[Vec]:
+        return self._j()[0]
 
     @property
     def duration_s(self) -> float:
-        return self.profile.duration_s
+        return self._j()[1].duration_s
+
+    @property
+    def stop_at_s(self) -> float | None:
+        """Injected protective stop time: halfway through the motion."""
+        return self.t0 + self.duration_s / 2 if self._stop_midway else None
 
     def s_at(self, t: float) -> float:
-        return self.profile.s_at(t - self.t0)
+        if t <= self.t0:
+            return 0.0 if self._joints is None or self.duration_s > 0 else 1.0
+        return self._j()[1].s_at(t - self.t0)
 
     def q_at(self, t: float) -> Vec:
-        s = self.s_at(t) * (len(self.qs) - 1)
-        i = min(int(s), len(self.qs) - 2)
+        if self._joints is None and t <= self.t0:
+            return self.q_a  # qs[0]: nothing has moved before the start
+        qs = self.qs
+        s = self.s_at(t) * (len(qs) - 1)
+        i = min(int(s), len(qs) - 2)
         f = s - i
-        return np.asarray((1 - f) * self.qs[i] + f * self.qs[i + 1])
+        return np.asarray((1 - f) * qs[i] + f * qs[i + 1])
 
 
 class SimArm(Arm):
@@ -215,7 +277,8 @@ class SimArm(Arm):
         with self._lock:
             self._require_configured("state")
             t = self._advance()
-            q = self._q if self._motion is None else self._motion.q_at(t)
+            m = self._current(t)
+            q = self._q if m is None else m.q_at(t)
             T = self._believed_tcp_at(t)
             return ArmState(
                 t_s=t,
@@ -230,11 +293,13 @@ class SimArm(Arm):
         """Ground truth for evaluations: whether the arm moves now, read without its
         link (which a fault may have cut). The world is first brought to the clock."""
         self.runtime.sync()
-        with self._motion_lock:
-            m = self._motion
-        if m is None:
-            return False
         t = self.runtime.clock.now()
+        with self._motion_lock:
+            m = self._current(t)
+            if m is not None:
+                m.solve()  # solved or not, its duration says whether it still moves
+        if m is None or not m.solved:
+            return False
         return t < m.t0 + m.duration_s and (m.stop_at_s is None or t < m.stop_at_s)
 
     def capsules_at(self, t: float) -> list[Capsule]:
@@ -243,8 +308,10 @@ class SimArm(Arm):
 
     def _q_at(self, t: float) -> Vec:
         with self._motion_lock:
-            m = self._motion
-            return self._q if m is None else m.q_at(min(t, m.stop_at_s or t))
+            m = self._current(t)
+            if m is None:
+                return self._q
+            return m.q_at(t) if t <= m.t0 else m.q_at(min(t, m.stop_at_s or t))
 
     def tcp_at(self, t: float) -> Vec:
         """Where the TCP truly is at clock time ``t`` (the suction cup, each physics step)."""
@@ -254,10 +321,10 @@ class SimArm(Arm):
     def _believed_tcp_at(self, t: float) -> Vec:
         """The TCP transform by the arm's own (calibrated) model: what it reports."""
         with self._motion_lock:
-            m = self._motion
+            m = self._current(t)
             if m is None:
                 return self.model.fk(self._q)
-            if m.stop_at_s is not None:
+            if t > m.t0 and m.stop_at_s is not None:
                 t = min(t, m.stop_at_s)
             if m.poses is not None:
                 return interp_pose(m.poses, m.s_at(t))
@@ -279,10 +346,11 @@ class SimArm(Arm):
             self._begin_command("move_joint")
             if len(q_rad) != 6 or not 0 < speed_frac <= 1:
                 raise ValueError("move_joint needs 6 angles and 0 < speed_frac <= 1")
+            q_a = self._q.copy()
             qs, profile = joint_move_path(
-                self.model, self._q.copy(), np.asarray(q_rad, dtype=float), speed_frac=speed_frac
+                self.model, q_a, np.asarray(q_rad, dtype=float), speed_frac=speed_frac
             )
-            return self._start(qs, None, profile)
+            return self._start(q_a, None, (qs, profile))
 
     def move_linear(self, target: Pose, *, speed_mps: float | None = None) -> int:
         with self._lock:
@@ -293,12 +361,16 @@ class SimArm(Arm):
             T1 = np.eye(4)
             T1[:3, :3] = quat_to_matrix(target.quat_xyzw)
             T1[:3, 3] = target.position_m
-            path = linear_move_path(self.model, self._q.copy(), T1, speed)
-            if path is None:
-                p = tuple(round(float(v), 3) for v in target.position_m)
-                raise UnreachableError(f"arm: cannot reach {p} on a straight line")
-            qs, poses, profile = path
-            return self._start(qs, poses, profile)
+            q_a = self._q.copy()
+            poses = line_poses(self.model, q_a, T1)
+            long = float(np.linalg.norm(T1[:3, 3] - poses[0][:3, 3])) > LAZY_LINE_MIN_M
+            if long and self.model.ik(T1, q_a) is not None:
+                # The end is reachable: accepted now, the waypoints solved as it starts.
+                return self._start(q_a, poses, lambda: line_joints(self.model, q_a, poses, speed))
+            joints = line_joints(self.model, q_a, poses, speed)
+            if joints is None:
+                raise UnreachableError(f"arm: cannot reach {_mm(target)} on a straight line")
+            return self._start(q_a, poses, joints)
 
     def stop(self) -> None:
         with self._lock:
@@ -316,11 +388,12 @@ class SimArm(Arm):
         self._advance()
         self._latch.check()
 
-    def _start(self, qs: list[Vec], poses: list[Vec] | None, profile: Profile) -> int:
+    def _start(
+        self, q_a: Vec, poses: list[Vec] | None, joints: _Joints | Callable[[], _Joints | None]
+    ) -> int:
         now = self.runtime.clock.now()
         self._halt(now)
-        stop_at = now + profile.duration_s / 2 if self._stop_this_motion() else None
-        m = _Motion(self._next_id, now, profile, qs, poses, stop_at)
+        m = _Motion(self._next_id, now, q_a, poses, joints, stop_midway=self._stop_this_motion())
         self._next_id += 1
         self._motions_done += 1
         self.started.append((now, m.motion_id))
@@ -341,8 +414,8 @@ class SimArm(Arm):
         """Bring the arm to the clock's time; returns that time."""
         self.runtime.sync()
         t = self.runtime.clock.now()
-        m = self._motion
-        if m is None:
+        m = self._current(t)
+        if m is None or not m.solved:  # not solved: not started, nothing to bring up to date
             return t
         if m.stop_at_s is not None and t >= m.stop_at_s:
             self._halt(m.stop_at_s)
@@ -383,9 +456,23 @@ class SimArm(Arm):
             link, what = contacts[0]
             self._latch.set(ProtectiveStop(f"arm: collision: the {link} ran into {what}"))
 
-    def _halt(self, t: float) -> None:
+    def _current(self, t: float) -> _Motion | None:
+        """The motion, solved if it has started by ``t``. A straight line that turns out
+        to leave the arm's reach stops the arm before it moves (ProtectiveStop)."""
         with self._motion_lock:
             m = self._motion
+            if m is None or m.solved or t <= m.t0 or m.solve():
+                return m
+            self._q, self._motion = m.q_a, None
+            where = tuple(round(float(v), 3) for v in m.poses[-1][:3, 3]) if m.poses else "?"
+            self._latch.set(
+                ProtectiveStop(f"arm: the straight line to {where} leaves the arm's reach")
+            )
+            return None
+
+    def _halt(self, t: float) -> None:
+        with self._motion_lock:
+            m = self._current(t)
             if m is not None:
                 self._q = m.q_at(t)
                 self._motion = None

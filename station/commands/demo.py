@@ -280,9 +280,10 @@ def run_eval_demo(args: argparse.Namespace) -> dict[str, Any]:
             "collapses": sum(r["collapses"] for r in rs),
             "tick_p99_ms_max": round(max((r["tick_p99_ms"] for r in rs), default=0.0), 2),
             "failed": [{"seed": r["seed"], "reason": r["reason"]} for r in rs if not r["success"]],
-            # Seeds whose shelf needed a box held while others were taken (a cycle).
-            "held": {str(r["seed"]): r["holds"] for r in rs if r.get("holds")},
         }
+        if n != "assist":  # assist holds a box by design; elsewhere a hold means a cycle
+            # Seeds whose shelf needed a box held while others were taken.
+            entry["held"] = {str(r["seed"]): r["holds"] for r in rs if r.get("holds")}
         if n == "clear" and not args.no_compare:
             pairs = [r for r in rs if r["human_only_s"]]
             # A failed run ended early: its makespan says nothing about speed.
@@ -312,7 +313,7 @@ def run_eval_demo(args: argparse.Namespace) -> dict[str, Any]:
                     seeds = ", ".join(str(s) for s in e["person_alone_failed"])
                     line += f"; the person alone could not clear seeds {seeds}"
             print(line)
-            if e["held"]:
+            if e.get("held"):
                 held = ", ".join(
                     f"{s} (box {', '.join(map(str, b))})" for s, b in e["held"].items()
                 )

@@ -65,6 +65,23 @@ def test_unreachable_targets_are_refused(runtime: SimRuntime) -> None:
         arm.move_linear(Pose((0.5, 2.5, 0.5), TOOL_INTO_SHELF))
 
 
+def test_a_straight_line_that_leaves_the_reach_stops_the_arm_before_it_moves(
+    runtime: SimRuntime, clock: SimClock
+) -> None:
+    # The end is reachable (an IK finds it), so the move is accepted at once; the line
+    # from home to it passes too close to the base, found as the arm starts to move.
+    cfg = SimArmConfig(calibration_error_m=0.0, calibration_error_deg=0.0, body=False)
+    with SimArm(cfg, runtime) as arm:
+        home = arm.state().q_rad
+        arm.move_linear(Pose((0.29, -0.723, -0.196), TOOL_INTO_SHELF))
+        clock.advance(0.05)
+        with pytest.raises(ProtectiveStop, match="leaves the arm's reach"):
+            arm.check()
+        state = arm.state()
+        assert state.q_rad == home
+        assert not state.moving
+
+
 def test_suction_grips_only_a_touched_face_and_pulls_the_box_out(
     runtime: SimRuntime, clock: SimClock
 ) -> None:
