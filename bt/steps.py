@@ -261,9 +261,11 @@ class RobotStep(StepBehaviour):
         cfg = self.cell.config.skills
         scene = self.board.scene
         # Anything within the lift above it would be pushed up: a box resting on it, or
-        # one bridging a few mm above it.
+        # one bridging a few mm above it. A box taken off it already does not count:
+        # not lifted, the box drags what it slides over along with it.
         reach_m = cfg.motion.lift_m + CONTACT_TOL_M
-        loaded = any(self.step.box in supports_of(b, scene, reach_m) for b in scene.boxes)
+        above = [b for b in scene.boxes if b.id not in self.board.removed]
+        loaded = any(self.step.box in supports_of(b, scene, reach_m) for b in above)
         target = BoxTarget.of(box, cfg.motion, loaded=loaded)
         return target if face_m is None else replace(target, face_m=face_m)
 
