@@ -156,6 +156,8 @@ class Cell:
         #: Boxes the cup took only a part of (a second grip on the highest flat patch of
         #: a face that was two boxes), as they were seen: what is left there is theirs.
         self.part_taken: dict[int, Box] = {}
+        #: The boxes taken off the shelf in this task (by the robot or the person).
+        self.taken: set[int] = set()
         #: Perceive with the geometric segmenter: the configured one's scene could not
         #: stand in the twin. The looks that check a plan use the segmenter whose scene
         #: it was made on; a scene that cannot stand switches again; a task's end resets.

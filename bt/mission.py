@@ -438,9 +438,77 @@ class Disambiguate(CellBehaviour):
 #: The ray passing this close to a box the arm hid (not in the pointing look) may have
 #: been meant for it.
 HIDDEN_NEAR_M = 0.05
+#: A box left where the target was: at most this far behind or before its front ...
+SAME_FACE_DEPTH_M = 0.05
+#: ... with more than this much of its own front inside the target's front.
+LEFT_INSIDE_FRACTION = 0.6
 
 
-class CheckPointing(CellBehaviour):
+class _ConfirmBox(CellBehaviour):
+    """Show boxes one at a time and ask "is it this one?" until a yes.
+
+    Subclasses fill ``proposals`` in ``initialise`` (and call :meth:`_propose`), and say
+    what a yes and the last no mean. RUNNING while a question waits for its answer;
+    FAILURE when nobody answers within ``answer_timeout_s``.
+    """
+
+    keys = ("goal", "scene", "inbox", "failure")
+    #: The phrase that asks about one box (``box`` and ``colour`` fill it in).
+    ask = "confirm_box"
+
+    def initialise(self) -> None:
+        self.proposals: list[int] = []
+        self.proposed: int | None = None
+        self.waiting_since = 0.0
+        self.asking = False
+
+    def update(self) -> Status:
+        if not self.asking:
+            return Status.SUCCESS
+        while self.bb.inbox:
+            text, self.bb.inbox = self.bb.inbox[0], self.bb.inbox[1:]
+            intent = _yes_no(text)
+            if intent is Intent.YES and self.proposed is not None:
+                self.cell.rig.operator.show(None)
+                self._yes(self.proposed)
+                return Status.SUCCESS
+            if intent is Intent.NO and not self._propose():
+                return self._none()
+        if self.now() - self.waiting_since > self.cell.config.answer_timeout_s:
+            self.cell.rig.operator.show(None)
+            self.cell.say("no_answer_stop")
+            return self.fail(f"no answer within {self.cell.config.answer_timeout_s:.0f} s")
+        return Status.RUNNING
+
+    def _propose(self, **words: Any) -> bool:
+        """Show the next proposal and ask; False when none is left."""
+        scene: Scene = self.bb.scene
+        if not self.proposals:
+            self.cell.rig.operator.show(None)
+            return False
+        box = self.proposals.pop(0)
+        self.proposed, self.asking = box, True
+        self.cell.rig.operator.show(box, at_m=face_of(scene, box))
+        self.cell.say(self.ask, box=box, colour=scene.box(box).color, **words)
+        self.waiting_since = self.now()
+        return True
+
+    def _yes(self, box: int) -> None:
+        raise NotImplementedError
+
+    def _none(self) -> Status:
+        raise NotImplementedError
+
+    def _retarget(self, target: int) -> None:
+        """The target as this look sees it (the look's ids and places follow from now)."""
+        goal: Goal = self.bb.goal
+        scene: Scene = self.bb.scene
+        self.bb.goal = replace(
+            goal, target=target, seen_as=scene.box(target), seen_in=scene, pointed=None
+        )
+
+
+class CheckPointing(_ConfirmBox):
     """Check a target chosen by pointing on the look taken with the arm lowered.
 
     The arm can hide the box it points at: the ray then meets another box, and that
@@ -455,15 +523,12 @@ class CheckPointing(CellBehaviour):
     ``answer_timeout_s``. Reads and writes ``goal``; reads ``scene`` and ``inbox``.
     """
 
-    keys = ("goal", "scene", "inbox", "failure")
-
     def initialise(self) -> None:
-        self.proposals: list[int] = []
-        self.proposed: int | None = None
-        self.waiting_since = 0.0
+        super().initialise()
         goal: Goal = self.bb.goal
         scene: Scene = self.bb.scene
         if goal.pointed is None or goal.pointed.ray_m is None or not scene.boxes:
+            self._take(goal.target)
             return
         unsure = self._unsure(goal, goal.pointed, scene)
         if unsure is None:
@@ -471,7 +536,8 @@ class CheckPointing(CellBehaviour):
             return
         self.feedback_message = unsure
         self.proposals = unsure_boxes(goal, goal.pointed, scene)
-        self._propose()
+        if not self._propose():
+            self._take(None)
 
     def _unsure(self, goal: Goal, pointed: PointingResult, scene: Scene) -> str | None:
         """Why the pointed target needs a question, or None."""
@@ -489,50 +555,79 @@ class CheckPointing(CellBehaviour):
             return f"the ray passes near box {near[0]}, which the arm hid"
         return None
 
-    def update(self) -> Status:
+    def _yes(self, box: int) -> None:
+        if box != self.bb.goal.target:
+            self.cell.say("ack_box", box=box)
+        self._retarget(box)
+
+    def _none(self) -> Status:
+        self.cell.say("none_confirmed")
+        return self.fail("none of the boxes shown was the one pointed at")
+
+    def _take(self, target: int | None) -> None:
         goal: Goal = self.bb.goal
         if goal.pointed is None:
-            return Status.SUCCESS
-        while self.bb.inbox:
-            text, self.bb.inbox = self.bb.inbox[0], self.bb.inbox[1:]
-            intent = _yes_no(text)
-            if intent is Intent.YES and self.proposed is not None:
-                self.cell.rig.operator.show(None)
-                self._take(self.proposed, said=True)
-                return Status.SUCCESS
-            if intent is Intent.NO and not self._propose():
-                return self.fail("none of the boxes shown was the one pointed at")
-        if self.now() - self.waiting_since > self.cell.config.answer_timeout_s:
-            self.cell.rig.operator.show(None)
-            self.cell.say("no_answer_stop")
-            return self.fail(f"no answer within {self.cell.config.answer_timeout_s:.0f} s")
-        return Status.RUNNING
-
-    def _propose(self) -> bool:
-        scene: Scene = self.bb.scene
-        if not self.proposals:
-            self.cell.rig.operator.show(None)
-            self.cell.say("none_confirmed")
-            return False
-        box = self.proposals.pop(0)
-        self.proposed = box
-        self.cell.rig.operator.show(box, at_m=face_of(scene, box))
-        self.cell.say("confirm_box", box=box, colour=scene.box(box).color)
-        self.waiting_since = self.now()
-        return True
-
-    def _take(self, target: int | None, *, said: bool = False) -> None:
-        """The target as this look sees it (the look ids and places follow from now)."""
-        goal: Goal = self.bb.goal
-        scene: Scene = self.bb.scene
-        if target is None or target not in scene.ids():
+            return
+        if target is None or target not in self.bb.scene.ids():
             self.bb.goal = replace(goal, pointed=None)
             return
-        if said and target != goal.target:
-            self.cell.say("ack_box", box=target)
-        self.bb.goal = replace(
-            goal, target=target, seen_as=scene.box(target), seen_in=scene, pointed=None
-        )
+        self._retarget(target)
+
+
+class CheckRemainder(_ConfirmBox):
+    """After the target was taken, ask about a box left inside its front.
+
+    Two boxes whose fronts are flush can be seen as one box: the cup then takes one
+    of them, and the next look shows the other where the target was. Which of the
+    two the person meant, the robot cannot tell, so it shows each box left inside
+    the target's front ("Box 6 was more than one box ... Is box 10 the one you
+    want?"): yes makes it the target (the task goes on); no to each means the box
+    taken was the one meant. SUCCESS at once when the target was not taken in this
+    task, is still in view, or nothing new is left inside its front; FAILURE when
+    nobody answers within ``answer_timeout_s``. Reads and writes ``goal``; reads
+    ``scene`` and ``inbox``.
+    """
+
+    ask = "remainder_confirm"
+
+    def initialise(self) -> None:
+        super().initialise()
+        goal: Goal = self.bb.goal
+        scene: Scene = self.bb.scene
+        target, was = goal.target, goal.seen_as
+        if target is None or was is None or target in scene.ids():
+            return
+        if target not in self.cell.taken or target in self.cell.part_taken:
+            return  # not taken (it fell, or it moved), or a second grip's part: PlanTask
+        before = goal.seen_in.ids() if goal.seen_in is not None else ()
+        self.proposals = left_inside(was, scene, before)
+        if self.proposals:
+            self.feedback_message = (
+                f"box {target} was taken; box {self.proposals[0]} is left in its front"
+            )
+            self._propose(old=target)
+
+    def _yes(self, box: int) -> None:
+        self.cell.say("ack_box", box=box)
+        self._retarget(box)
+
+    def _none(self) -> Status:
+        return Status.SUCCESS  # the box taken was the one meant
+
+
+def left_inside(was: Box, scene: Scene, before: Sequence[int]) -> list[int]:
+    """Boxes of ``scene`` not in the look ``before`` whose fronts lie mostly inside
+    ``was``'s front, at its depth: what is left of a target seen as one box, largest
+    overlap first."""
+    face_y = was.extent_y()[0]
+    inside = [
+        (b.front_overlap(was), b.id)
+        for b in scene.boxes
+        if b.id not in before
+        and abs(b.extent_y()[0] - face_y) < SAME_FACE_DEPTH_M
+        and b.front_overlap(was) > LEFT_INSIDE_FRACTION
+    ]
+    return [box for _f, box in sorted(inside, reverse=True)]
 
 
 def unsure_boxes(goal: Goal, pointed: PointingResult, scene: Scene) -> list[int]:
@@ -892,6 +987,7 @@ def finish_task(cell: Cell, goal: Goal, state: str, reason: str | None) -> None:
     cell.outcome = {"state": state, "reason": reason, "t_s": cell.clock.now(), "goal": goal}
     cell.cross_check = False  # the next task starts with the configured segmenter
     cell.part_taken.clear()
+    cell.taken.clear()
 
 
 def face_of(scene: Scene, box_id: int) -> tuple[float, float, float]:

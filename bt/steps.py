@@ -103,6 +103,7 @@ class StepBehaviour(CellBehaviour):
             if self.step.action != "extract":
                 return Status.SUCCESS
             self.board.removed.add(self.step.box)
+            self.cell.taken.add(self.step.box)
             self.phase = "verify"
             # Ids of the new look follow the last one, without the boxes taken off since.
             last, gone = self.bb.scene, self.board.removed

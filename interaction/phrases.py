@@ -25,6 +25,11 @@ PHRASES: dict[str, tuple[ActKind, str]] = {
     "which_box": (K.QUESTION, "{question}"),
     "point_please": (K.POINT_REQUEST, "{question}"),
     "confirm_box": (K.CONFIRM_BOX, "Do you mean box {box}, the {colour} one I highlight? OK?"),
+    "remainder_confirm": (
+        K.CONFIRM_BOX,
+        "Box {old} was more than one box, and I took one of them. "
+        "Is box {box}, the {colour} one I highlight, the one you want?",
+    ),
     "reply": (K.REPLY, "{reply}"),
     "not_understood": (K.REPORT, "Sorry, I did not understand that."),
     "no_answer_idle": (K.REPORT, "I got no answer, so I will not do anything."),

@@ -13,10 +13,18 @@ from py_trees.common import Status
 
 from bt.base import reset_blackboard
 from bt.cell import Cell, CellConfig
-from bt.mission import Allocate, CheckPointing, Goal, PlanTask, ReplanLoop, face_of
+from bt.mission import (
+    Allocate,
+    CheckPointing,
+    CheckRemainder,
+    Goal,
+    PlanTask,
+    ReplanLoop,
+    face_of,
+)
 from bt.runner import Runner, TickInfo
 from bt.safety import HazardLatched, ReadInputs, SafeStop, guard
-from bt.steps import PersonPutsAway
+from bt.steps import Board, PersonPutsAway, RobotStep
 from core.scene import Box, Scene
 from hal.factory import RigConfig, create_rig
 from hal.sim.operator import PersonScript, SimOperator
@@ -504,13 +512,20 @@ def _pointed(box_id: int, margin_m: float = 0.06) -> PointingResult:
     return PointingResult(True, "ray", box_id, (0.22, 0.0, 0.3), margin_m, False, 2, "", 500, ray)
 
 
-def _check(cell: Cell, goal: Goal, clean: Scene, answers: list[str]) -> tuple[Status, Any]:
-    """CheckPointing on ``clean`` (the look with the arm lowered), answering in turn."""
+def _check(
+    cell: Cell,
+    goal: Goal,
+    clean: Scene,
+    answers: list[str],
+    kind: type[CheckPointing | CheckRemainder] = CheckPointing,
+) -> tuple[Status, Any]:
+    """CheckPointing (or ``kind``) on ``clean`` (the look with the arm lowered),
+    answering in turn."""
     bb = py_trees.blackboard.Client(name="test")
     for key in ("goal", "scene", "inbox", "failure"):
         bb.register_key(key, access=py_trees.common.Access.WRITE)
     bb.goal, bb.scene, bb.inbox, bb.failure = goal, clean, [], None
-    check = CheckPointing("check", cell)
+    check = kind("check", cell)
     tree = py_trees.trees.BehaviourTree(check)
     tree.tick()
     for a in answers:
@@ -562,3 +577,53 @@ def test_a_ray_that_meets_the_same_box_with_the_arm_lowered_is_acted_on(cell: Ce
     assert after.target == 5
     assert after.seen_as == clean.box(5)
     assert not cell.rig.operator.state().told
+
+
+# Two green boxes, one on the other with their fronts flush, seen as one tall box 6;
+# the cup took the upper one, and the next look shows the lower one as a new box 10.
+_TWO_AS_ONE = Box(id=6, size=(0.25, 0.3, 0.25), position=(0.86, 0.16, 0.31), color="green")
+_LOWER = Box(id=10, size=(0.25, 0.22, 0.14), position=(0.835, 0.11, 0.24), color="green")
+_BESIDE = Box(id=5, size=(0.25, 0.22, 0.15), position=(0.48, 0.12, 0.25), color="yellow")
+
+
+def _taken_two_as_one(cell: Cell, answers: list[str], *, taken: bool = True) -> tuple[Status, Any]:
+    before = Scene(boxes=(_BESIDE, _TWO_AS_ONE))
+    after = Scene(boxes=(_BESIDE, _LOWER))
+    if taken:
+        cell.taken.add(6)
+    goal = Goal(1, "extract", 6, "the green box", _TWO_AS_ONE, before)
+    return _check(cell, goal, after, answers, CheckRemainder)
+
+
+def test_a_box_left_inside_the_front_of_the_taken_target_is_asked_about(cell: Cell) -> None:
+    status, goal = _taken_two_as_one(cell, ["yes"])
+    told = [a.text for a in cell.rig.operator.state().told]
+    assert any(t.startswith("Box 6 was more than one box") and "box 10" in t for t in told)
+    assert status is Status.SUCCESS
+    assert goal.target == 10  # the task goes on with the box left there
+    assert goal.seen_as == _LOWER
+
+
+def test_no_to_the_box_left_there_means_the_box_taken_was_the_one_meant(cell: Cell) -> None:
+    status, goal = _taken_two_as_one(cell, ["no"])
+    assert status is Status.SUCCESS
+    assert goal.target == 6  # gone from the shelf: the plan that follows reports it done
+
+
+def test_a_target_that_was_not_taken_is_not_asked_about(cell: Cell) -> None:
+    status, goal = _taken_two_as_one(cell, [], taken=False)
+    assert status is Status.SUCCESS
+    assert goal.target == 6
+    assert not cell.rig.operator.state().told
+
+
+def test_a_box_whose_load_was_taken_off_is_lifted_before_the_pull(cell: Cell) -> None:
+    # A box pulled without a lift drags the boxes it slides over (extract seed 7019:
+    # box 9, once box 10 had been taken off it, pulled box 7 off its support).
+    lower, middle, top = _box(1, 0.3, 0.0), _box(2, 0.3, 0.2), _box(3, 0.3, 0.4)
+    board = Board(scene=Scene(boxes=(lower, middle, top)))
+    step = RobotStep(cell, Step(1, "robot", "extract", 2), board)
+    lift_m = cell.config.skills.motion.lift_m
+    assert step._target(middle).lift_m == 0.0  # box 3 rests on it: held down, not lifted
+    board.removed.add(3)
+    assert step._target(middle).lift_m == lift_m
