@@ -19,6 +19,7 @@
             │   │       ├── the person puts away what they hold (after a failed plan)
             │   │       ├── perceive (reuse a fresh scene)
             │   │       ├── check what was pointed at (the ray again, the arm lowered)
+            │   │       ├── check what is left of the target (a box left in its front)
             │   │       ├── plan (BRG in the planning process)
             │   │       ├── allocate roles (say who does what, wait for OK)
             │   │       ├── build execution
