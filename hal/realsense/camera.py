@@ -290,8 +290,12 @@ class RealSenseCamera(RGBDCamera):
             raise DeviceError(f"camera: cannot start {self._what()}: {e}{_hint(cfg)}") from e
         self._pipe = pipe
         device = profile.get_device()
-        self._device = device
         self.device_info = _device_info(rs, device)
+        # A live camera's handle is kept for the hardware reset of a last reconnect.
+        # A recording's is not: nothing resets a file, and a device handle kept across
+        # playback start / stop is what crashes librealsense (#4897; a segfault at
+        # cleanup was seen here, in the contract suite on a loaded machine).
+        self._device = None if cfg.file else device
         self._align = rs.align(rs.stream.color)
         colour = profile.get_stream(rs.stream.color).as_video_stream_profile()
         self._intrinsics = rotate_intrinsics(_intrinsics(colour.get_intrinsics()), self._turns)
