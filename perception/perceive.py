@@ -28,6 +28,7 @@ from core.frames import Frame
 from core.repair import Repair, infer_hidden_supports, repair_scene
 from core.scene import BOUNDS_TOL_M, Box, Scene, Shelf
 from hal.kinematics import Capsule
+from perception.coverage import unexplained_px
 from perception.errors import ConfigError
 from perception.features import FaceMeasurement, FeatureConfig, _depth, lab_image, measure_box
 from perception.geometry import (
@@ -88,6 +89,10 @@ class PerceptionConfig:
     #: instead would move it and every box above it by the whole overlap.
     seam_m: float = 0.03
     seam_fraction: float = 0.5
+    #: A scene that leaves a patch of the shelf this large (pixels) in no box
+    #: (perception.coverage) is checked with the other (depth) segmenter, whose scene
+    #: is used when it leaves less than half of that. 0: no check.
+    unexplained_max_px: int = 6000
 
     def __post_init__(self) -> None:
         if not 0 <= self.seam_fraction < 1:
@@ -102,6 +107,11 @@ class PerceptionConfig:
         if not 0 <= self.min_score < 1:
             raise ConfigError(
                 f"PerceptionConfig.min_score must be within [0, 1), got {self.min_score}"
+            )
+        if self.unexplained_max_px < 0:
+            raise ConfigError(
+                "PerceptionConfig.unexplained_max_px must be >= 0 (0: no check), "
+                f"got {self.unexplained_max_px}"
             )
         if not self.match_radius_m > 0:
             raise ConfigError(
@@ -137,6 +147,8 @@ class Perception:
     #: Centres (shelf frame, m) of box faces seen in front of the shelf: a box carried,
     #: or one hanging out of the shelf. They are not in the scene.
     in_front: tuple[tuple[float, float, float], ...] = ()
+    #: What perception decided about the whole look (e.g. which segmenter's scene).
+    notes: tuple[str, ...] = ()
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -151,7 +163,7 @@ class Perception:
                 }
                 for p in self.boxes
             ],
-            "corrections": [str(r) for r in self.repairs],
+            "corrections": [*self.notes, *(str(r) for r in self.repairs)],
             "issues": [str(i) for i in self.issues],
             "segmenter": self.segmenter,
             "arm_seen": self.arm is not None,
@@ -200,10 +212,42 @@ class Perceiver:
         result = self.from_detections(frame, dets, previous, held, robot_mask=robot_mask)
         if cross_check:
             result = replace(result, segmenter=self._depth_arm.name)
+        elif self.config.unexplained_max_px and not self._segments_by_depth():
+            result = self._check_coverage(
+                frame, result, previous, held, robot=robot, robot_mask=robot_mask
+            )
         t2 = time.perf_counter()
         result.timings_ms.update(segment=(t1 - t0) * 1e3, features=(t2 - t1) * 1e3)
         result.timings_ms["total"] = (t2 - t0) * 1e3
         return result
+
+    def _segments_by_depth(self) -> bool:
+        return getattr(self.segmenter, "name", None) == self._depth_arm.name
+
+    def _check_coverage(
+        self,
+        frame: Frame,
+        result: Perception,
+        previous: Scene | None,
+        held: frozenset[int],
+        *,
+        robot: Sequence[Capsule],
+        robot_mask: npt.NDArray[np.bool_] | None,
+    ) -> Perception:
+        """``result``, or the depth segmenter's scene of the same frame when ``result``
+        leaves a large patch of the shelf in no box and that scene explains it."""
+        gap = _unexplained(result, robot_mask)
+        if gap <= self.config.unexplained_max_px:
+            return result
+        other = self.perceive(frame, previous, held, cross_check=True, robot=robot)
+        other_gap = _unexplained(other, robot_mask)
+        if other_gap * 2 >= gap:
+            return result
+        note = (
+            f"the {result.segmenter} segmenter left {gap} px of the shelf in no box; "
+            f"the {other.segmenter} segmenter's scene ({other_gap} px) used"
+        )
+        return replace(other, notes=(*other.notes, note))
 
     def from_detections(
         self,
@@ -359,6 +403,15 @@ def _not_the_robot(dets: list[Detection], robot: npt.NDArray[np.bool_]) -> list[
 #: A shared pixel goes by colour when it is this much nearer (CIE76) to one mask's
 #: median colour than to the other's.
 COLOUR_MARGIN = 10.0
+
+
+def _unexplained(result: Perception, robot_mask: npt.NDArray[np.bool_] | None) -> int:
+    """Pixels of the largest patch of shelf that ``result``'s boxes leave unexplained
+    (the arms, a person's and the robot's, are not boxes)."""
+    ignore = None if result.arm is None else result.arm.mask
+    if robot_mask is not None:
+        ignore = robot_mask if ignore is None else ignore | robot_mask
+    return unexplained_px(result.points, result.scene, ignore)
 
 
 def _mask_nms(
