@@ -55,6 +55,11 @@ MIN_BOX_SIDE_M = 0.04
 SAME_PLACE = 0.5
 
 
+#: The depth segmenter's scene replaces a look's when it leaves less than this
+#: fraction of what the look left unexplained.
+OTHER_GAP_RATIO = 2
+
+
 @dataclass(frozen=True, kw_only=True)
 class PerceptionConfig:
     """Everything perception needs to know: the shelf, and each stage's settings."""
@@ -241,7 +246,7 @@ class Perceiver:
             return result
         other = self.perceive(frame, previous, held, cross_check=True, robot=robot)
         other_gap = _unexplained(other, robot_mask)
-        if other_gap * 2 >= gap:
+        if other_gap * OTHER_GAP_RATIO >= gap:
             return result
         note = (
             f"the {result.segmenter} segmenter left {gap} px of the shelf in no box; "
