@@ -158,6 +158,10 @@ class Cell:
         self.part_taken: dict[int, Box] = {}
         #: The boxes taken off the shelf in this task (by the robot or the person).
         self.taken: set[int] = set()
+        #: The box the robot works on now (its cup may hold it), and the boxes its cup
+        #: lost in this task: where those went, nobody saw.
+        self.robot_box: int | None = None
+        self.dropped: set[int] = set()
         #: Perceive with the geometric segmenter: the configured one's scene could not
         #: stand in the twin. The looks that check a plan use the segmenter whose scene
         #: it was made on; a scene that cannot stand switches again; a task's end resets.

@@ -198,10 +198,22 @@ class SkillBehaviour(CellBehaviour):
 
 
 class Recover(SkillBehaviour):
-    """Put away a box left on the cup and go home (after a stop). SUCCESS when home."""
+    """Put away a box left on the cup and go home (after a stop). SUCCESS when home.
+
+    A box the cup lost and holds again (its vacuum caught it as it fell) goes to the
+    drop zone too: on SUCCESS it counts as taken, not as lost.
+    """
 
     def make(self) -> Skill:
+        self.delivers = self.cell.fx.suction.state().holding
         return stow_skill(self.cell.fx, self.cell.config.skills)
+
+    def update(self) -> Status:
+        status = super().update()
+        if status is Status.SUCCESS and self.delivers and self.cell.dropped:
+            self.cell.taken |= self.cell.dropped
+            self.cell.dropped.clear()
+        return status
 
 
 class RetreatHome(SkillBehaviour):
@@ -750,6 +762,11 @@ class PlanTask(CellBehaviour):
             box, like = self.bb.goal.target, ", ".join(map(str, self.moved))
             self.cell.say("target_moved", box=box, like=like)
             return self.fail(f"box {box} is not where it was; box {like} looks like it")
+        if self.empty and self.bb.goal.target in self.cell.dropped - self.cell.taken:
+            # The cup lost it on the way out: off the shelf, but not delivered.
+            box = self.bb.goal.target
+            self.cell.say("target_dropped", box=box)
+            return self.fail(f"box {box} is not on the shelf; the cup lost it on the way out")
         if self.empty and self.bb.in_front:
             # Something box-like hangs out of the shelf (or is carried): the target may
             # be that, so it is not known to be gone.
@@ -988,6 +1005,7 @@ def finish_task(cell: Cell, goal: Goal, state: str, reason: str | None) -> None:
     cell.cross_check = False  # the next task starts with the configured segmenter
     cell.part_taken.clear()
     cell.taken.clear()
+    cell.dropped.clear()
 
 
 def face_of(scene: Scene, box_id: int) -> tuple[float, float, float]:

@@ -81,6 +81,8 @@ class CheckHazards(CellBehaviour):
                 device.check()
             except HalError as e:
                 cell.hazards.raise_(kind, f"{type(e).__name__}: {e}", now)
+                if kind == "vacuum_lost" and cell.robot_box is not None:
+                    cell.dropped.add(cell.robot_box)
         age = cell.stream.age_s()
         if age > cell.config.max_frame_age_s:
             cell.hazards.raise_(

@@ -86,6 +86,8 @@ class StepBehaviour(CellBehaviour):
                 return Status.RUNNING
             self.phase, self.t_start = "work", self.now()
             self.board.active[self.step.agent] = self.step.box
+            if self.step.agent == "robot":
+                self.cell.robot_box = self.step.box
             self.cell.busy_boxes.add(self.step.box)
             try:
                 self.begin()
@@ -96,6 +98,8 @@ class StepBehaviour(CellBehaviour):
             if status is Status.RUNNING:
                 return status
             self.board.active.pop(self.step.agent, None)
+            if self.step.agent == "robot":
+                self.cell.robot_box = None
             if status is Status.FAILURE:
                 return self._failed(reason or "failed")
             self._work_log("done")
@@ -120,6 +124,8 @@ class StepBehaviour(CellBehaviour):
             if self.phase == "work":
                 self._work_log("cancelled")
         self.board.active.pop(self.step.agent, None)
+        if self.step.agent == "robot":
+            self.cell.robot_box = None
 
     # --- subclasses ------------------------------------------------------------
     def begin(self) -> None:

@@ -65,6 +65,11 @@ PHRASES: dict[str, tuple[ActKind, str]] = {
         "Box {box} is not where it was, and box {like} looks like it; it may have fallen. "
         "Please tell me again which box you want.",
     ),
+    "target_dropped": (
+        K.REPORT,
+        "I lost box {box} from the cup on the way out; it may have fallen. Please check "
+        "the shelf and the floor in front of it, then tell me again which box you want.",
+    ),
     "target_loose": (
         K.REPORT,
         "Box {box} is not where it was, and I see a box hanging out of the shelf; it may "

@@ -53,7 +53,8 @@ class SimRuntime:
         self._t0 = clock.now()
         #: Every box that left the shelf, in order (ground truth for benchmarks).
         self.departures: list[Departure] = []
-        #: Boxes the suction cup has gripped at some time (a release off the shelf is the robot's).
+        #: Boxes the suction cup has gripped and not lost (a release off the shelf is the
+        #: robot's; a box whose vacuum was lost is not delivered, it fell).
         self.gripped: set[int] = set()
         #: Boxes the cup holds right now (never swept into the tote).
         self.on_cup: set[int] = set()

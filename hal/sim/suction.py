@@ -174,6 +174,9 @@ class SimSuction(Suction):
         return float(np.linalg.norm(grip_world - T[:3, 3])) > self.config.tear_off_m
 
     def _lose(self, why: str) -> None:
+        if self._held is not None:
+            # Dropped, not delivered: if it falls off the shelf now, it fell.
+            self.runtime.gripped.discard(self._held)
         self._drop()
         self._latch.set(VacuumLost(why))
 

@@ -163,14 +163,27 @@ def test_a_target_taken_away_with_nothing_like_it_left_is_gone(cell: Cell) -> No
     assert status is Status.SUCCESS
 
 
-def test_vacuum_lost_carrying_extract_seed1_is_not_reported_done(perceiver: Perceiver) -> None:
-    from station.faults.library import FAULTS
-
-    sc = FAULTS["vacuum_lost_carrying"].inject(make_scenario("extract", 1), 1)
+def test_a_box_the_cup_lost_on_the_way_out_is_not_reported_done(perceiver: Perceiver) -> None:
+    sc = make_scenario("extract", 1)
+    lost = {"vacuum_loss_after_s": 1.5, "vacuum_loss_on_grip": 2}  # box 9, the target
+    sc = replace(sc, hal_settings={**sc.hal_settings, "suction": lost})
     r = run_scenario(sc, perceiver=perceiver, max_s=200)
     assert not r.success
+    assert r.collapses == 1  # it fell: a box the cup lost is not delivered
     assert not any("no longer on the shelf" in s for s in r.said), r.said
-    assert any("may have fallen" in s for s in r.said), r.said
+    assert any("lost box 9" in s and "may have fallen" in s for s in r.said), r.said
+
+
+def test_a_box_the_cup_lost_and_caught_again_is_put_away(perceiver: Perceiver) -> None:
+    from station.faults.library import FAULTS
+
+    # Lost 0.5 s into the grip, the box is still against the cup: after the resume the
+    # cup holds it again, and the robot puts it in the drop zone.
+    sc = FAULTS["vacuum_lost_carrying"].inject(make_scenario("extract", 1), 1)
+    r = run_scenario(sc, perceiver=perceiver, max_s=200)
+    assert r.success, (r.reason, r.said)
+    assert r.boxes["robot"] == 2
+    assert any("Stopped: VacuumLost" in s for s in r.said), r.said
 
 
 def _plan_once(cell: Cell, scene: Scene) -> Status:
