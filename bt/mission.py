@@ -450,7 +450,8 @@ class Disambiguate(CellBehaviour):
 #: The ray passing this close to a box the arm hid (not in the pointing look) may have
 #: been meant for it.
 HIDDEN_NEAR_M = 0.05
-#: A box left where the target was: at most this far behind or before its front ...
+#: A box in the same place as one seen before: its front at most this far behind or
+#: before that one's ...
 SAME_FACE_DEPTH_M = 0.05
 #: ... with more than this much of its own front inside the target's front.
 LEFT_INSIDE_FRACTION = 0.6
@@ -560,8 +561,7 @@ class CheckPointing(_ConfirmBox):
             return f"the ray meets box {hit.box_id} with the arm lowered, not box {goal.target}"
         if pointed.ambiguous or hit.margin_m < margin_m:
             return f"the ray passes within {hit.margin_m * 100:.0f} cm of box {hit.runner_up}"
-        before = goal.seen_in.ids() if goal.seen_in is not None else ()
-        hidden = [b.id for b in scene.boxes if b.id not in before]
+        hidden = [b.id for b in scene.boxes if b.id not in _ids_seen(goal)]
         near = [b for b in hidden if ray_distance_m(pointed.ray_m, scene.box(b)) < HIDDEN_NEAR_M]
         if near:
             return f"the ray passes near box {near[0]}, which the arm hid"
@@ -611,8 +611,7 @@ class CheckRemainder(_ConfirmBox):
             return
         if target not in self.cell.taken or target in self.cell.part_taken:
             return  # not taken (it fell, or it moved), or a second grip's part: PlanTask
-        before = goal.seen_in.ids() if goal.seen_in is not None else ()
-        self.proposals = left_inside(was, scene, before)
+        self.proposals = left_inside(was, scene, _ids_seen(goal))
         if self.proposals:
             self.feedback_message = (
                 f"box {target} was taken; box {self.proposals[0]} is left in its front"
@@ -632,14 +631,15 @@ def left_inside(was: Box, scene: Scene, before: Sequence[int]) -> list[int]:
     ``was``'s front, at its depth: what is left of a target seen as one box, largest
     overlap first."""
     face_y = was.extent_y()[0]
-    inside = [
-        (b.front_overlap(was), b.id)
-        for b in scene.boxes
-        if b.id not in before
-        and abs(b.extent_y()[0] - face_y) < SAME_FACE_DEPTH_M
-        and b.front_overlap(was) > LEFT_INSIDE_FRACTION
-    ]
+    new = [b for b in scene.boxes if b.id not in before]
+    at_face = [b for b in new if abs(b.extent_y()[0] - face_y) < SAME_FACE_DEPTH_M]
+    inside = [(f, b.id) for b in at_face if (f := b.front_overlap(was)) > LEFT_INSIDE_FRACTION]
     return [box for _f, box in sorted(inside, reverse=True)]
+
+
+def _ids_seen(goal: Goal) -> Sequence[int]:
+    """The ids of the look the goal's target was last bound to (none without one)."""
+    return goal.seen_in.ids() if goal.seen_in is not None else ()
 
 
 def unsure_boxes(goal: Goal, pointed: PointingResult, scene: Scene) -> list[int]:
@@ -738,7 +738,7 @@ class PlanTask(CellBehaviour):
         same = [
             b.id
             for b in scene.boxes
-            if was.front_overlap(b) > 0.5 and abs(b.extent_y()[0] - face_y) < 0.05
+            if was.front_overlap(b) > 0.5 and abs(b.extent_y()[0] - face_y) < SAME_FACE_DEPTH_M
         ]
         part = None if goal.target is None else self.cell.part_taken.get(goal.target)
         if not same and part is not None:
@@ -748,7 +748,7 @@ class PlanTask(CellBehaviour):
             same = [
                 b.id
                 for b in scene.boxes
-                if b.front_overlap(part) > 0.8 and abs(b.extent_y()[0] - face_y) < 0.05
+                if b.front_overlap(part) > 0.8 and abs(b.extent_y()[0] - face_y) < SAME_FACE_DEPTH_M
             ]
         if len(same) != 1:
             return goal

@@ -84,10 +84,6 @@ _DH = (
 _TWIST = tuple((math.cos(alpha), math.sin(alpha)) for _a, alpha, _d, _off in _DH)
 
 
-def _dh(a: float, alpha: float, d: float, theta: float) -> Vec:
-    return _dh_cs(a, math.cos(alpha), math.sin(alpha), d, theta)
-
-
 def _dh_cs(a: float, ca: float, sa: float, d: float, theta: float) -> Vec:
     ct, st = math.cos(theta), math.sin(theta)
     return np.array(

@@ -11,10 +11,11 @@ correction and what :func:`sim.check.check_settled` still finds.
 
 from __future__ import annotations
 
+import functools
 import math
 import threading
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
@@ -208,43 +209,51 @@ class Perceiver:
         """
         check_frame(frame)
         t0 = time.perf_counter()
-        with self._lock:
-            dets = (self._depth_arm if cross_check else self.segmenter).segment(frame)
         robot_mask = capsule_mask(frame, robot) if robot else None
-        if robot_mask is not None:
-            dets = _not_the_robot(dets, robot_mask)
-        t1 = time.perf_counter()
-        result = self.from_detections(frame, dets, previous, held, robot_mask=robot_mask)
-        if cross_check:
-            result = replace(result, segmenter=self._depth_arm.name)
-        elif self.config.unexplained_max_px and not self._segments_by_depth():
-            result = self._check_coverage(
-                frame, result, previous, held, robot=robot, robot_mask=robot_mask
-            )
-        t2 = time.perf_counter()
-        result.timings_ms.update(segment=(t1 - t0) * 1e3, features=(t2 - t1) * 1e3)
-        result.timings_ms["total"] = (t2 - t0) * 1e3
+        look = functools.partial(
+            self._look, frame, previous=previous, held=held, robot_mask=robot_mask
+        )
+        result = look(self._depth_arm if cross_check else self.segmenter)
+        if not cross_check and self.config.unexplained_max_px and not self._segments_by_depth():
+            result = self._check_coverage(result, look, robot_mask)
+        result.timings_ms["total"] = (time.perf_counter() - t0) * 1e3
         return result
 
     def _segments_by_depth(self) -> bool:
         return getattr(self.segmenter, "name", None) == self._depth_arm.name
 
-    def _check_coverage(
+    def _look(
         self,
         frame: Frame,
-        result: Perception,
+        segmenter: Segmenter,
+        *,
         previous: Scene | None,
         held: frozenset[int],
-        *,
-        robot: Sequence[Capsule],
         robot_mask: npt.NDArray[np.bool_] | None,
     ) -> Perception:
-        """``result``, or the depth segmenter's scene of the same frame when ``result``
-        leaves a large patch of the shelf in no box and that scene explains it."""
+        """The scene of ``frame`` from ``segmenter``'s masks (the robot's left out)."""
+        t0 = time.perf_counter()
+        with self._lock:
+            dets = segmenter.segment(frame)
+        if robot_mask is not None:
+            dets = _not_the_robot(dets, robot_mask)
+        t1 = time.perf_counter()
+        result = self.from_detections(frame, dets, previous, held, robot_mask=robot_mask)
+        result.timings_ms.update(segment=(t1 - t0) * 1e3, features=(time.perf_counter() - t1) * 1e3)
+        return replace(result, segmenter=getattr(segmenter, "name", type(segmenter).__name__))
+
+    def _check_coverage(
+        self,
+        result: Perception,
+        look: Callable[[Segmenter], Perception],
+        robot_mask: npt.NDArray[np.bool_] | None,
+    ) -> Perception:
+        """``result``, or the depth segmenter's scene of the same frame (``look``) when
+        ``result`` leaves a large patch of the shelf in no box and that scene explains it."""
         gap = _unexplained(result, robot_mask)
         if gap <= self.config.unexplained_max_px:
             return result
-        other = self.perceive(frame, previous, held, cross_check=True, robot=robot)
+        other = look(self._depth_arm)
         other_gap = _unexplained(other, robot_mask)
         if other_gap * OTHER_GAP_RATIO >= gap:
             return result

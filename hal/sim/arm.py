@@ -13,7 +13,7 @@ motion after ``protective_stop_after_motions`` motions.
 from __future__ import annotations
 
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -109,8 +109,9 @@ class SimArmConfig:
             raise ConfigError("protective_stops must be >= 1 (or unset: every motion)")
 
 
-def _mm(target: Pose) -> tuple[float, ...]:
-    return tuple(round(float(v), 3) for v in target.position_m)
+def _mm(position_m: Iterable[float]) -> tuple[float, ...]:
+    """A position for a message, to the millimetre."""
+    return tuple(round(float(v), 3) for v in position_m)
 
 
 def true_base(config: SimArmConfig) -> Vec:
@@ -192,14 +193,19 @@ class _Motion:
         """Injected protective stop time: halfway through the motion."""
         return self.t0 + self.duration_s / 2 if self._stop_midway else None
 
+    def until_stop(self, t: float) -> float:
+        """``t``, or the injected stop's time when that came first."""
+        stop = self.stop_at_s if self.solved else None  # not solved: not started
+        return t if stop is None else min(t, stop)
+
+    # Not solved means not started (SimArm._current solves a motion once it starts):
+    # the path parameter is 0 and the arm is where it was.
     def s_at(self, t: float) -> float:
-        if t <= self.t0:
-            return 0.0 if self._joints is None or self.duration_s > 0 else 1.0
-        return self._j()[1].s_at(t - self.t0)
+        return 0.0 if self._joints is None else self._joints[1].s_at(t - self.t0)
 
     def q_at(self, t: float) -> Vec:
-        if self._joints is None and t <= self.t0:
-            return self.q_a  # qs[0]: nothing has moved before the start
+        if self._joints is None:
+            return self.q_a  # qs[0]
         qs = self.qs
         s = self.s_at(t) * (len(qs) - 1)
         i = min(int(s), len(qs) - 2)
@@ -309,9 +315,7 @@ class SimArm(Arm):
     def _q_at(self, t: float) -> Vec:
         with self._motion_lock:
             m = self._current(t)
-            if m is None:
-                return self._q
-            return m.q_at(t) if t <= m.t0 else m.q_at(min(t, m.stop_at_s or t))
+            return self._q if m is None else m.q_at(m.until_stop(t))
 
     def tcp_at(self, t: float) -> Vec:
         """Where the TCP truly is at clock time ``t`` (the suction cup, each physics step)."""
@@ -324,8 +328,7 @@ class SimArm(Arm):
             m = self._current(t)
             if m is None:
                 return self.model.fk(self._q)
-            if t > m.t0 and m.stop_at_s is not None:
-                t = min(t, m.stop_at_s)
+            t = m.until_stop(t)
             if m.poses is not None:
                 return interp_pose(m.poses, m.s_at(t))
             return self.model.fk(m.q_at(t))
@@ -369,7 +372,9 @@ class SimArm(Arm):
                 return self._start(q_a, poses, lambda: line_joints(self.model, q_a, poses, speed))
             joints = line_joints(self.model, q_a, poses, speed)
             if joints is None:
-                raise UnreachableError(f"arm: cannot reach {_mm(target)} on a straight line")
+                raise UnreachableError(
+                    f"arm: cannot reach {_mm(target.position_m)} on a straight line"
+                )
             return self._start(q_a, poses, joints)
 
     def stop(self) -> None:
@@ -464,7 +469,8 @@ class SimArm(Arm):
             if m is None or m.solved or t <= m.t0 or m.solve():
                 return m
             self._q, self._motion = m.q_a, None
-            where = tuple(round(float(v), 3) for v in m.poses[-1][:3, 3]) if m.poses else "?"
+            assert m.poses is not None  # only straight moves are solved late
+            where = _mm(m.poses[-1][:3, 3])
             self._latch.set(
                 ProtectiveStop(f"arm: the straight line to {where} leaves the arm's reach")
             )

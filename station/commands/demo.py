@@ -187,7 +187,9 @@ def _print_result(r: dict[str, Any]) -> None:
 _PERCEIVER: Any = None
 
 
-def _run_workers(jobs: list[str], n: int, args: argparse.Namespace) -> list[dict[str, Any]]:
+def _run_workers(
+    jobs: list[str], n: int, args: argparse.Namespace, *, progress: bool
+) -> list[dict[str, Any]]:
     """Run the jobs in ``n`` worker processes (each loads the model once).
 
     Each worker's output is read by its own thread: read one after the other, a
@@ -211,7 +213,7 @@ def _run_workers(jobs: list[str], n: int, args: argparse.Namespace) -> list[dict
     ]
     rows: list[dict[str, Any]] = []
     lock = threading.Lock()
-    with tqdm(total=len(jobs), desc="eval demo", disable=not args.progress or None) as bar:
+    with tqdm(total=len(jobs), desc="eval demo", disable=not progress or None) as bar:
 
         def drain(p: subprocess.Popen[str]) -> None:
             assert p.stdout is not None
@@ -253,8 +255,7 @@ def _one(job: tuple[str, int, int], segmenter: str, *, compare: bool) -> dict[st
             "human_only_s": None,
         }
     row = {k: v for k, v in r.items() if k not in ("said", "heard", "work")}
-    # What the robot and the person did beyond taking boxes: boxes held while others
-    # were taken (cycles of boxes that hold each other up), second grips.
+    # Boxes held while others were taken (outside assist: boxes that hold each other up).
     row["holds"] = [w["box"] for w in r["work"] if w["action"] == "hold" and w["outcome"] == "done"]
     return row
 
@@ -268,8 +269,7 @@ def run_eval_demo(args: argparse.Namespace) -> dict[str, Any]:
             row = _one((name, int(seed), args.boxes), args.segmenter, compare=not args.no_compare)
             print(json.dumps(row), flush=True)
         return {}
-    args.progress = not args.json
-    rows = _run_workers(jobs, max(1, args.jobs), args)
+    rows = _run_workers(jobs, max(1, args.jobs), args, progress=not args.json)
     summary: dict[str, Any] = {}
     for n in names:
         rs = [r for r in rows if r["scenario"] == n]
